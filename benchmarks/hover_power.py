@@ -29,10 +29,10 @@ import numpy as np
 from scipy import integrate as si
 from scipy import optimize
 
-from flapopt.hover import HoverProblem, floquet_collocation, solve_hover, sweep_natural_frequency
-from flapopt.hover_search import global_search
-from flapopt.kinematics import Harmonic, Kinematics
-from flapopt.wingbeat import UP_INERTIAL
+from flapopt.design.hover import HoverProblem, floquet_collocation, solve_hover, sweep_natural_frequency
+from flapopt.design.hover_search import global_search
+from flapopt.model.constants import UP_INERTIAL
+from flapopt.model.kinematics import Harmonic, Kinematics
 
 X_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 2 * math.pi * 100])
 P_REF = 0.05

@@ -1,6 +1,6 @@
 """Minimum-time phase-transition benchmark: build and solve times, iterations, mesh convergence.
 
-For both problem kinds of ``flapopt.phase_transition`` (a: 800 deg/s and back to a symmetric
+For both problem kinds of ``flapopt.design.phase_transition`` (a: 800 deg/s and back to a symmetric
 wingbeat; b: the seed's phase move π → 5π/4 / 3π/4) under the seed quintic's peak torque, on
 N = 20, 40, 80 intervals (Radau, degree 3), reports per grid: build time, solve wall time (median
 of ``--repeats`` cold solves), Ipopt iterations, the optimal time, the final yaw rate, and the
@@ -20,8 +20,8 @@ import statistics
 import sys
 import time
 
-from flapopt.phase_transition import PhaseTransitionProblem, TransitionSpec
-from flapopt.transients import RAD_S_TO_DEG_S
+from flapopt.analysis.transients import RAD_S_TO_DEG_S
+from flapopt.design.phase_transition import PhaseTransitionProblem, TransitionSpec
 
 
 def run(kind: str, n: int, limit: float, repeats: int) -> dict:

@@ -4,7 +4,7 @@
 
 The Table 5.1 hawkmoth (x_s = 0, one bending mode, a₁ = −0.55 √g·cm, ζ = 0.01) flaps at 25 Hz
 with harmonic roll, pitch and stroke deviation. flapopt searches for the best *stable* periodic
-optimum (continuation in ω₁ + seeded starts, see flapopt.hover_search), solves the rigid-wing
+optimum (continuation in ω₁ + seeded starts, see flapopt.design.hover_search), solves the rigid-wing
 problem for comparison, re-evaluates both in the time domain, sweeps ω₁ (Fig. 5.6) and writes
 results/hover_power/: summary.json, trajectories.csv and the figures.
 
@@ -23,8 +23,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from flapopt.hover import HoverProblem, HoverSpec, solve_hover, summarise, sweep_natural_frequency
-from flapopt.hover_search import global_search
+from flapopt.design.hover import HoverProblem, HoverSpec, solve_hover, summarise, sweep_natural_frequency
+from flapopt.design.hover_search import global_search
 
 
 def parse_args(argv=None):
@@ -91,7 +91,7 @@ def main(argv=None) -> int:
 
     # 4. figures, trajectories and the ω₁ sweeps (Fig. 5.4–5.6)
     if not args.no_plots:
-        from flapopt.reports.hover_report import (
+        from flapopt.plotting.hover import (
             optimum_wingbeat,
             plot_power,
             plot_sweep,
@@ -160,7 +160,7 @@ class _BatchHover:
         outputs = {"power_rms_W": math.sqrt(max(res.outputs["integrals"][0], 0) / res.outputs["period_s"])
                    if res.success else None}
         if res.success:
-            from flapopt.hover import floquet_collocation
+            from flapopt.design.hover import floquet_collocation
 
             outputs["floquet_max_abs"] = floquet_collocation(hp, res, c)
             outputs["natural_frequency_hz"] = res.parameters["natural_frequency"] / 2 / math.pi

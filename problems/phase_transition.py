@@ -4,7 +4,7 @@
                                         [--intervals 40] [--free-start] [--no-seed-studies] [--json]
 
 The Table 4.1 hawkmoth (rigid wings, x_s = b, γ₀ = 10°) with its body pinned about the yaw axis
-(I_ZZ,B = 2.43e-7 kg·m²). The full nonlinear two-wing model (flapopt.phase_transition) is solved
+(I_ZZ,B = 2.43e-7 kg·m²). The full nonlinear two-wing model (flapopt.design.phase_transition) is solved
 with free final time for
 
 (a) the minimum time to reach the target body yaw rate and return to a symmetric steady wingbeat;
@@ -26,9 +26,7 @@ import sys
 
 import numpy as np
 
-from flapopt.phase_transition import PhaseTransitionProblem, TransitionSpec, summarise
-from flapopt.presets import bumblebee, fruitfly, hawkmoth_ch4
-from flapopt.steering import (
+from flapopt.analysis.steering import (
     SteeringModel,
     body_forces_wingbeat,
     linearisation_error,
@@ -36,7 +34,7 @@ from flapopt.steering import (
     two_wing_averages,
     vertical_force_share,
 )
-from flapopt.transients import (
+from flapopt.analysis.transients import (
     RAD_S_TO_DEG_S,
     impulse_sweep,
     peak_actuator_torque,
@@ -44,6 +42,8 @@ from flapopt.transients import (
     two_wing_yaw_rate,
     yaw_rate_sweep,
 )
+from flapopt.design.phase_transition import PhaseTransitionProblem, TransitionSpec, summarise
+from flapopt.model.presets import bumblebee, fruitfly, hawkmoth_ch4
 
 
 def parse_args(argv=None):

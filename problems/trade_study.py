@@ -19,7 +19,7 @@ import pathlib
 
 import numpy as np
 
-from flapopt.hover import (
+from flapopt.design.hover import (
     HoverProblem,
     HoverSpec,
     epsilon_constraint,
@@ -28,8 +28,8 @@ from flapopt.hover import (
     sweep_fixed,
     sweep_natural_frequency,
 )
-from flapopt.hover_search import global_search
-from flapopt.presets import preset
+from flapopt.design.hover_search import global_search
+from flapopt.model.presets import preset
 
 
 def main(argv=None) -> int:

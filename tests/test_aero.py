@@ -6,17 +6,17 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from flapopt.aero import AeroCoefficients, ShapeIntegrals, aero_loads, blade_element_loads
-from flapopt.kinematics import (
+from flapopt.model.aero import AeroCoefficients, ShapeIntegrals, aero_loads, blade_element_loads
+from flapopt.model.kinematics import (
     Kinematics,
     angular_acceleration,
     angular_velocity,
     rotation_matrix,
     wingbeat_times,
 )
-from flapopt.model import WingModel
-from flapopt.presets import preset
-from flapopt.wing import ChordDistribution, MassProperties, SemiEllipse, Wing
+from flapopt.model.presets import preset
+from flapopt.model.wing import ChordDistribution, MassProperties, SemiEllipse, Wing
+from flapopt.model.wing_model import WingModel
 
 
 def _omegas(kin, n=200):

@@ -9,8 +9,9 @@ import batch_problems as bp  # tests/ is on sys.path under pytest
 import matplotlib
 import pytest
 
-from flapopt.batch import ResultsStore, load_results, plots, trade
+from flapopt.batch import ResultsStore, load_results, trade
 from flapopt.errors import InputError
+from flapopt.plotting import batch as plots
 
 
 @pytest.fixture(autouse=True)

@@ -1,4 +1,4 @@
-"""Kirchhoff-plate modal analysis (flapopt.fem) against theory and the seed's wings (issue 3)."""
+"""Kirchhoff-plate modal analysis (flapopt.fem.plate) against theory and the seed's wings (issue 3)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 from flapopt.cli import main
 from flapopt.errors import InputError
-from flapopt.fem import (
+from flapopt.fem.plate import (
     frequency_for_youngs_modulus,
     mesh_planform,
     modal_analysis,
@@ -18,7 +18,7 @@ from flapopt.fem import (
     triangle_planform,
     youngs_modulus_for_frequency,
 )
-from flapopt.wing import SQRT_G_CM, MassProperties, ModalData, SemiEllipse, rotate_90
+from flapopt.model.wing import SQRT_G_CM, MassProperties, ModalData, SemiEllipse, rotate_90
 
 # Euler–Bernoulli cantilever roots β_n L (clamped–free).
 BETA_L = (1.8751040687, 4.6940911330)

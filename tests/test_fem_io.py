@@ -1,4 +1,4 @@
-"""Import/export of nodal FE modal data (flapopt.fem_io): round trips and malformed files."""
+"""Import/export of nodal FE modal data (flapopt.fem.io): round trips and malformed files."""
 
 from __future__ import annotations
 
@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from flapopt.errors import InputError
-from flapopt.fem import modal_analysis, triangle_planform
-from flapopt.fem_io import (
+from flapopt.fem.io import (
     read_abaqus_exports,
     read_csv,
     read_npz,
@@ -17,6 +16,7 @@ from flapopt.fem_io import (
     write_csv,
     write_npz,
 )
+from flapopt.fem.plate import modal_analysis, triangle_planform
 
 
 @pytest.fixture(scope="module")

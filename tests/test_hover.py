@@ -6,11 +6,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from flapopt.hover import HoverProblem, HoverSpec, floquet_collocation, solve_hover, summarise
-from flapopt.hover_search import global_search
-from flapopt.kinematics import Kinematics
-from flapopt.simulate import integrate, periodic_steady_state
-from flapopt.transcription import CollocationScheme
+from flapopt.analysis.simulate import integrate, periodic_steady_state
+from flapopt.design.hover import HoverProblem, HoverSpec, floquet_collocation, solve_hover, summarise
+from flapopt.design.hover_search import global_search
+from flapopt.model.kinematics import Kinematics
+from flapopt.ocp.legacy import CollocationScheme
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from flapopt.hover import HoverProblem, HoverSpec, solve_hover
+from flapopt.design.hover import HoverProblem, HoverSpec, solve_hover
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 KEYS = ["status", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad", "deviation_amplitude_deg",
@@ -57,7 +57,7 @@ def test_alternative_objectives_improve_their_own_measure(rms_optimum, objective
     res = solve_hover(alt, w0, c)
     assert res.success
     # evaluate both optima with the same measure, by the NLP's quadrature of the alternative problem
-    from flapopt.hover import summarise
+    from flapopt.design.hover import summarise
 
     s_alt, s_rms = summarise(alt, res, c), summarise(hp, r, c)
     if objective == "peak":
@@ -68,7 +68,7 @@ def test_alternative_objectives_improve_their_own_measure(rms_optimum, objective
 
 
 def test_epsilon_constraint_front_and_frequency_sweep(rms_optimum):
-    from flapopt.hover import epsilon_constraint, sweep_fixed
+    from flapopt.design.hover import epsilon_constraint, sweep_fixed
 
     hp, c, r = rms_optimum
     front = epsilon_constraint(hp, r, c, "pitch_amplitude", np.radians([50.0, 60.0, 66.0]))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flapopt.errors import InputError
-from flapopt.kinematics import (
+from flapopt.model.kinematics import (
     Expression,
     Fourier,
     Harmonic,

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from flapopt.analysis.transients import two_wing_yaw_rate
+from flapopt.design.phase_transition import PhaseTransitionProblem, TransitionSpec
 from flapopt.errors import InputError
-from flapopt.phase_transition import PhaseTransitionProblem, TransitionSpec
-from flapopt.transients import two_wing_yaw_rate
 
 
 @pytest.fixture(scope="module")

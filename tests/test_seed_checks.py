@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from flapopt.kinematics import Kinematics
-from flapopt.presets import hawkmoth_ch5, preset
-from flapopt.wingbeat import evaluate_wingbeat
+from flapopt.analysis.wingbeat import evaluate_wingbeat
+from flapopt.model.kinematics import Kinematics
+from flapopt.model.presets import hawkmoth_ch5, preset
 
 
 def lift_sweep(added_mass: bool, n_phase: int = 24):

@@ -271,7 +271,7 @@ def test_gravity_load_is_fed_forward(tmp_path):
 
 
 def test_inertial_torque_is_the_axis_component_of_the_core_eq_4_9():
-    structure = pytest.importorskip("flapopt.structure")
+    structure = pytest.importorskip("flapopt.model.structure")
     w = load.aluminium_wing()
     I0 = w.props.tensor
     for i, axis in enumerate("xyz"):

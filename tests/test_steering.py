@@ -8,8 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from flapopt.errors import InputError
-from flapopt.steering import (
+from flapopt.analysis.steering import (
     GAMMA0_SEED,
     TERMS,
     SteeringModel,
@@ -19,7 +18,8 @@ from flapopt.steering import (
     unflatten,
     vertical_force_share,
 )
-from flapopt.transients import impulse_sweep, transient_impulses, two_wing_yaw_rate
+from flapopt.analysis.transients import impulse_sweep, transient_impulses, two_wing_yaw_rate
+from flapopt.errors import InputError
 
 
 @pytest.fixture(scope="module")

@@ -6,12 +6,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from flapopt.kinematics import Kinematics, angular_acceleration, angular_velocity, angular_velocity_ch2
-from flapopt.model import WingModel
-from flapopt.presets import hawkmoth_ch5
-from flapopt.simulate import integrate, periodic_steady_state
-from flapopt.structure import forcing_terms, modal_functions, rigid_inertial_moment
-from flapopt.wing import ModalData
+from flapopt.analysis.simulate import integrate, periodic_steady_state
+from flapopt.model.kinematics import Kinematics, angular_acceleration, angular_velocity, angular_velocity_ch2
+from flapopt.model.presets import hawkmoth_ch5
+from flapopt.model.structure import forcing_terms, modal_functions, rigid_inertial_moment
+from flapopt.model.wing import ModalData
+from flapopt.model.wing_model import WingModel
 
 
 def _eq_5_1(th, dth, ddth, q, dq, wn, zeta, a):

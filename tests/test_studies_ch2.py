@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from flapopt.model import WingModel
-from flapopt.presets import hawkmoth_ch5
-from flapopt.simulate import integrate
+from flapopt.analysis.simulate import integrate
+from flapopt.model.presets import hawkmoth_ch5
+from flapopt.model.wing import ModalData
+from flapopt.model.wing_model import WingModel
 from flapopt.studies import ch2_analytic as an
 from flapopt.studies import ch2_modal as m
-from flapopt.wing import ModalData
 
 T = np.arange(0.0, 0.3, 2e-4)
 

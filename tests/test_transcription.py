@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from flapopt.errors import InputError
-from flapopt.transcription import OCP, CollocationNLP, CollocationScheme
+from flapopt.ocp.legacy import OCP, CollocationNLP, CollocationScheme
 
 
 def _double_integrator(distance=1.0, u_max=1.0):

@@ -17,7 +17,7 @@ stores their results); no lower layer imports it.  Submodules, one concept each:
     The SQLite results store and its export.
 :mod:`~flapopt.batch.trade`
     Continuation sweeps and epsilon-constraint Pareto fronts.
-:mod:`~flapopt.batch.plots`
+:mod:`~flapopt.plotting.batch`
     Plots from a store.
 
 See ``docs/batch.md``.

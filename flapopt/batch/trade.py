@@ -6,7 +6,7 @@ and these helpers when the solutions must stay on one branch.
 
 Each helper returns *row-shaped* dicts (``params``, ``status``, ``success``,
 ``objective``, ``x``, ``outputs``, ``iterations``, ...) like the rows of a results store,
-so :mod:`flapopt.batch.plots` draws them the same way.
+so :mod:`flapopt.plotting.batch` draws them the same way.
 """
 
 from __future__ import annotations

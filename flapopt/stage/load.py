@@ -3,7 +3,7 @@
 The wing is the seed's thin aluminium triangle (Table 3.2: W = 3.8 cm root chord, L = 11.4 cm
 span, t = 0.42 mm, ρ = 2700 kg/m³). We assume a right triangle with a straight leading edge
 on x = 0 and the root chord on the rotation point (the seed gives no drawing); its inertia
-comes from :meth:`flapopt.wing.MassProperties.from_planform`, offsets by the parallel-axis
+comes from :meth:`flapopt.model.wing.MassProperties.from_planform`, offsets by the parallel-axis
 theorem with the planform's first moments.
 
 Load-torque models are pluggable callables ``t (s, shape (n,)) -> torque (N·m, shape (n,))``
@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from flapopt.wing import ChordDistribution, MassProperties
+from flapopt.model.wing import ChordDistribution, MassProperties
 
 from .params import Axis, Load, Trajectory
 
@@ -47,7 +47,7 @@ class WingInertia:
     Attributes
     ----------
     mass : kg
-    props : :class:`~flapopt.wing.MassProperties` about O (kg·m²)
+    props : :class:`~flapopt.model.wing.MassProperties` about O (kg·m²)
     first_moment : (2,) array, ∫x dm and ∫y dm (kg·m)
     planform : the planform
     """
@@ -203,12 +203,12 @@ def zero_torque(t: np.ndarray) -> np.ndarray:
 def core_aero_torque_model(axis: Axis, trajectory: Trajectory) -> LoadTorque | None:
     """Aerodynamic moment about the stage axis from the model core's blade-element model.
 
-    Uses :func:`flapopt.aero.blade_element_loads` (numpy) with the Table 4.1 coefficients for a
+    Uses :func:`flapopt.model.aero.blade_element_loads` (numpy) with the Table 4.1 coefficients for a
     single-axis rotation Ω = θ̇ e_axis (wing frame). Returns ``None`` if the core module is not
     importable. Offsets are ignored here (the core model rotates about O).
     """
     try:
-        from flapopt.aero import AeroCoefficients, blade_element_loads
+        from flapopt.model.aero import AeroCoefficients, blade_element_loads
     except Exception:  # pragma: no cover - core not available
         return None
     pl = triangle_planform()

@@ -117,7 +117,7 @@ class Load:
                               lo_open=False)
     gravity: bool = False
     aero_model: str = _s("drag", ("drag", "core", "none"), "load torque: flat-plate drag (local), the "
-                         "model core's blade-element moments (flapopt.aero), or none", key="aero_model")
+                         "model core's blade-element moments (flapopt.model.aero), or none", key="aero_model")
     drag_coefficient: float = _f(2.0, "-", "flat plate normal to the flow (estimate)", "±50 %",
                                  key="drag_coefficient", lo_open=False)
     air_density: float = _f(1.2, "kg/m³", "air at 20 °C; 0 for the vacuum runs", "±3 %",

@@ -28,8 +28,8 @@ import casadi as ca
 import numpy as np
 from scipy import signal
 
-from flapopt.kinematics import Kinematics
-from flapopt.structure import forcing_terms
+from flapopt.model.kinematics import Kinematics
+from flapopt.model.structure import forcing_terms
 
 FLAP_FREQUENCY_HZ = 25.0
 """ω_d = 25 Hz (§2.3.2)."""

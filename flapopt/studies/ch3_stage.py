@@ -31,10 +31,10 @@ import math
 
 import numpy as np
 
-from flapopt.kinematics import Harmonic, Kinematics
-from flapopt.model import WingModel
-from flapopt.simulate import integrate, periodic_steady_state
-from flapopt.wing import MassProperties, ModalData, Wing
+from flapopt.analysis.simulate import integrate, periodic_steady_state
+from flapopt.model.kinematics import Harmonic, Kinematics
+from flapopt.model.wing import MassProperties, ModalData, Wing
+from flapopt.model.wing_model import WingModel
 
 TABLE_3_2 = {"youngs_modulus": 68.9e9, "poisson_ratio": 0.33, "density": 2700.0, "chord": 0.038,
              "span": 0.114, "thickness": 0.42e-3}
@@ -55,8 +55,8 @@ DEG = math.pi / 180.0
 
 @functools.cache
 def plate_modes(mesh_size: float = 4e-3, n_modes: int = 4):
-    """FE modes of the Table 3.2 wing (``flapopt.fem``), Argyris, clamped over y ≤ 1.9 cm."""
-    from flapopt.fem import modal_analysis, triangle_planform
+    """FE modes of the Table 3.2 wing (``flapopt.fem.plate``), Argyris, clamped over y ≤ 1.9 cm."""
+    from flapopt.fem.plate import modal_analysis, triangle_planform
 
     region = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, CLAMP_Y], [-1.0, CLAMP_Y]])
     p = TABLE_3_2
@@ -93,11 +93,11 @@ def stage_modal_data(offset=(0.0, 0.0), *, frequencies_hz=MEASURED_HZ, zeta: flo
     eps = r.strains(np.array([GAUGE]))[:n]
     return ModalData(natural_frequency=2 * math.pi * np.asarray(frequencies_hz, float), damping_ratio=[zeta] * n,
                      a=a, strain_points=np.array([GAUGE]) + d, modal_strain=eps, labels=tuple(r.labels[:n]),
-                     source="flapopt.fem Table 3.2 wing, measured frequencies")
+                     source="flapopt.fem.plate Table 3.2 wing, measured frequencies")
 
 
 def _wing(modal: ModalData) -> Wing:
-    from flapopt.fem import triangle_planform
+    from flapopt.fem.plate import triangle_planform
 
     p = TABLE_3_2
     pf = triangle_planform(p["span"], p["chord"], apex="root")

@@ -10,7 +10,7 @@ Three solutions of its periodic steady state:
 * perturbation (Eq. 5.10–5.12): q = α₀ A_y [(C₁ + α₀² C₂) sin τ + α₀² C₃ sin 3τ] with
   C₁ = 1/(Φ² − 1), C₂ = C₁²/4, C₃ = C₁/(4(Φ² − 9)); the expansion is in α₀², the residual of
   Eq. 5.7 is O(α₀⁵) (:func:`perturbation_residual_orders` checks it with CasADi AD);
-* numeric: :func:`flapopt.simulate.periodic_steady_state` on the library's Lagrangian model
+* numeric: :func:`flapopt.analysis.simulate.periodic_steady_state` on the library's Lagrangian model
   (the Table 5.1 wing with a₁ = −0.55 √g·cm ê_y, I_xx = 31.38 g·mm², ``convention="wing"``).
 
 Power (τ-normalised, P̃ = P / ω³, kg·m²): the exact inertial power d(T+V)/dt (Eq. 5.3) of the
@@ -29,12 +29,12 @@ import casadi as ca
 import numpy as np
 from scipy import optimize
 
+from flapopt.analysis.simulate import integrate, periodic_steady_state
 from flapopt.errors import InputError
-from flapopt.kinematics import Constant, Harmonic, Kinematics
-from flapopt.model import WingModel
-from flapopt.presets import G_MM2, TABLE_5_1_A1, hawkmoth_ch5
-from flapopt.simulate import integrate, periodic_steady_state
-from flapopt.wing import MassProperties
+from flapopt.model.kinematics import Constant, Harmonic, Kinematics
+from flapopt.model.presets import G_MM2, TABLE_5_1_A1, hawkmoth_ch5
+from flapopt.model.wing import MassProperties
+from flapopt.model.wing_model import WingModel
 
 ALPHA0 = math.radians(10.0)
 """α₀ = 10° (§5.2.2), rad."""

@@ -101,9 +101,9 @@ def study_ch2(ctx: Context) -> list[Row]:
 
     r = m.run(ctx.fast)
     if ctx.figures:
-        from flapopt.studies.figures import ch2_figures
+        from flapopt.plotting.studies import ch2_figures
 
-        ch2_figures(r, ctx.out)
+        ch2_figures(r, ctx.out, forcing=m.FORCING, omega_1=float(m.modal_vectors()[0][0]), psd=m.psd)
     S = "ch2"
     fw, hv = r["forward"], r["hover"]
     sp = fw["spectra"][0]
@@ -189,7 +189,7 @@ def study_ch2_analytic(ctx: Context) -> list[Row]:
 
     r = an.run(ctx.fast)
     if ctx.figures:
-        from flapopt.studies.figures import ch2_analytic_figure
+        from flapopt.plotting.studies import ch2_analytic_figure
 
         ch2_analytic_figure(r, ctx.out)
     S = "ch2_analytic"
@@ -235,14 +235,14 @@ def study_ch3_stage(ctx: Context) -> list[Row]:
 
     r = st.run(ctx.fast)
     if ctx.figures:
-        from flapopt.studies.figures import ch3_figures
+        from flapopt.plotting.studies import ch3_figures
 
         ch3_figures(r, ctx.out)
     _dump(ctx.out / "ch3_stage_predictions.json", {k: r[k] for k in ("sweeps", "sweeps_seed_method")})
     S = "ch3_stage"
     f1, f2 = r["fe_hz"]
     rows = [
-        Row(S, "Table 3.2 wing f₁ (flapopt.fem, assumed geometry)", 20.5, f1, "differs",
+        Row(S, "Table 3.2 wing f₁ (flapopt.fem.plate, assumed geometry)", 20.5, f1, "differs",
             "geometry assumed (docs/fem.md): ≈ +0.8 Hz per mm of clamp line; the model uses the measured "
             "20.0 / 140.6 Hz with the FE shapes, as the seed does", "Hz"),
         Row(S, "Table 3.2 wing f₂ (torsion)", 146.0, f2, "differs", "as f₁", "Hz"),
@@ -308,7 +308,7 @@ def study_ch5_example_one(ctx: Context) -> list[Row]:
 
     r = ex.run(ctx.fast)
     if ctx.figures:
-        from flapopt.studies.figures import ch5_figures
+        from flapopt.plotting.studies import ch5_figures
 
         ch5_figures(r, ctx.out)
     sw = r["sweep"]
@@ -378,8 +378,8 @@ def study_ch5_example_one(ctx: Context) -> list[Row]:
 # ----------------------------------------------------------------------------------------------
 def study_hover(ctx: Context) -> list[Row]:
     """Table 5.2 optimum, Λ and W/kg (the library calls of ``problems/hover_power.py``)."""
-    from flapopt.hover import HoverProblem, HoverSpec, summarise
-    from flapopt.hover_search import global_search
+    from flapopt.design.hover import HoverProblem, HoverSpec, summarise
+    from flapopt.design.hover_search import global_search
 
     hp = HoverProblem(spec=HoverSpec(), intervals=20 if ctx.fast else 40, degree=3,
                       ipopt_options={"ipopt.max_iter": 150})
@@ -406,9 +406,9 @@ def study_hover(ctx: Context) -> list[Row]:
 
 def study_lift(ctx: Context) -> list[Row]:
     """§4.2.2 lift-to-weight vs pitch phase (hawkmoth-ch4, rigid), with and without added mass."""
-    from flapopt.kinematics import Kinematics
-    from flapopt.presets import preset
-    from flapopt.wingbeat import evaluate_wingbeat
+    from flapopt.analysis.wingbeat import evaluate_wingbeat
+    from flapopt.model.kinematics import Kinematics
+    from flapopt.model.presets import preset
 
     ins = preset("hawkmoth-ch4")
     phases = np.linspace(0.0, 2 * math.pi, 12 if ctx.fast else 24, endpoint=False)
@@ -432,8 +432,8 @@ def study_lift(ctx: Context) -> list[Row]:
 
 def study_fem(ctx: Context) -> list[Row]:
     """Ch. 5 wing modes by :func:`flapopt.fem.modal_analysis` against Table 5.1."""
-    from flapopt.fem import modal_analysis
-    from flapopt.wing import SQRT_G_CM, SemiEllipse
+    from flapopt.fem.plate import modal_analysis
+    from flapopt.model.wing import SQRT_G_CM, SemiEllipse
 
     h = 4e-3 if ctx.fast else 2e-3
     pf = SemiEllipse.from_mean_chord(51.9e-3, 18.26e-3)
@@ -452,14 +452,14 @@ def study_fem(ctx: Context) -> list[Row]:
 
 
 def study_steering(ctx: Context) -> list[Row]:
-    """Fig. 4.6/4.7/4.9/4.11 key values via ``flapopt.steering`` (skipped when it is absent)."""
-    from flapopt import steering as stg
-    from flapopt import transients as tr
+    """Fig. 4.6/4.7/4.9/4.11 key values via ``flapopt.analysis.steering`` (skipped when it is absent)."""
+    from flapopt.analysis import steering as stg
+    from flapopt.analysis import transients as tr
 
     try:
         return _steering_rows(stg, tr, ctx)
     except (AttributeError, TypeError) as exc:  # the steering API is another issue's and may still move
-        raise ImportError(f"flapopt.steering / transients API not as expected: {exc}") from exc
+        raise ImportError(f"flapopt.analysis.steering / transients API not as expected: {exc}") from exc
 
 
 def _steering_rows(stg, tr, ctx: Context) -> list[Row]:

@@ -2,7 +2,7 @@
 
 The seed obtains mode shapes, nodal masses and modal strains from ABAQUS (§2.3.1, Ch. 3 and
 §5.2.1). This module computes them with thin-plate (Kirchhoff) finite elements instead, so a
-wing description becomes the :class:`flapopt.wing.ModalData` of the modal wing model in one call
+wing description becomes the :class:`flapopt.model.wing.ModalData` of the modal wing model in one call
 (:func:`modal_analysis` then :meth:`PlateModes.to_modal_data`).
 
 Model
@@ -63,7 +63,7 @@ from skfem import (
 from skfem.helpers import dd, ddot, trace
 
 from flapopt.errors import InputError, check_choice, check_positive, check_range
-from flapopt.fem_mesh import (
+from flapopt.fem.mesh import (
     _inside,
     mesh_planform,
     mesh_polygon,
@@ -71,7 +71,7 @@ from flapopt.fem_mesh import (
     rectangle_planform,
     triangle_planform,
 )
-from flapopt.wing import MassProperties, ModalData, Planform, rotate_90
+from flapopt.model.wing import MassProperties, ModalData, Planform, rotate_90
 
 __all__ = [
     "PlateModes",
@@ -264,7 +264,7 @@ class PlateModes:
 
     def to_modal_data(self, *, damping_ratio=0.0, strain_points=None, consistent: bool = True,
                       natural_frequency=None, source: str | None = None) -> ModalData:
-        """The model core's :class:`~flapopt.wing.ModalData` (a_k consistent or nodal-sum)."""
+        """The model core's :class:`~flapopt.model.wing.ModalData` (a_k consistent or nodal-sum)."""
         eps = None
         if strain_points is not None:
             strain_points = np.atleast_2d(np.asarray(strain_points, dtype=float))
@@ -275,7 +275,7 @@ class PlateModes:
             damping_ratio=np.broadcast_to(np.asarray(damping_ratio, dtype=float), (self.n_modes,)).copy(),
             a=self.a if consistent else self.a_nodal,
             strain_points=strain_points, modal_strain=eps, labels=tuple(self.labels),
-            source=source or f"flapopt.fem {self.element} plate, E = {self.youngs_modulus:.6g} Pa, "
+            source=source or f"flapopt.fem.plate {self.element} plate, E = {self.youngs_modulus:.6g} Pa, "
                              f"nu = {self.poisson_ratio:g}, {len(self.triangles)} elements",
         )
 
@@ -395,7 +395,7 @@ def modal_analysis(planform: Planform | np.ndarray, *, thickness: Field, density
     Parameters
     ----------
     planform : Planform or array (V, 2)
-        A :class:`~flapopt.wing.Planform` (semi-ellipse, chord distribution, …) or a user
+        A :class:`~flapopt.model.wing.Planform` (semi-ellipse, chord distribution, …) or a user
         polygon (m) in the wing frame with the root on y = 0.
     thickness, density : float or callable (x, y) -> array
         t (m) and ρ (kg/m³), uniform or spatially varying (x, y in m).

@@ -87,7 +87,7 @@ def _plot(args, rows: list[dict]) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from flapopt.batch import plots
+    from flapopt.plotting import batch as plots
 
     if args.plot == "objective":
         if not args.param:

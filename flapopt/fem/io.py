@@ -1,7 +1,7 @@
 """Import and export of nodal FE modal results (seed Appendix C, Eq. 2.15–2.16).
 
 Three layouts, all read into :class:`ImportedModes` and from there into the model core's
-:class:`flapopt.wing.ModalData`:
+:class:`flapopt.model.wing.ModalData`:
 
 ABAQUS text exports (what the Appendix C Matlab script loads), one directory:
 
@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from flapopt.errors import InputError
-from flapopt.wing import ModalData, rotate_90
+from flapopt.model.wing import ModalData, rotate_90
 
 __all__ = ["ImportedModes", "read_abaqus_exports", "write_abaqus_exports", "read_npz", "write_npz",
            "read_csv", "write_csv", "DEFAULT_COLUMNS"]
@@ -113,7 +113,7 @@ class ImportedModes:
         return np.einsum("i,ik->k", self.nodal_mass, self.nodal_shape**2)
 
     def to_modal_data(self, *, strain_nodes=None, damping_ratio=None) -> ModalData:
-        """:class:`~flapopt.wing.ModalData` with a_k by Eq. 2.15 and strains at ``strain_nodes``.
+        """:class:`~flapopt.model.wing.ModalData` with a_k by Eq. 2.15 and strains at ``strain_nodes``.
 
         Parameters
         ----------

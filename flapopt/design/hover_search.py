@@ -23,9 +23,9 @@ import time
 
 import numpy as np
 
+from flapopt.design.hover import HoverProblem, canonical_harmonic, floquet_collocation, solve_hover
 from flapopt.errors import check_choice
-from flapopt.hover import HoverProblem, canonical_harmonic, floquet_collocation, solve_hover
-from flapopt.result import SolveResult
+from flapopt.ocp.result import SolveResult
 
 
 @dataclasses.dataclass

@@ -1,6 +1,6 @@
 """The ``flapopt`` command line.
 
-Each subcommand lives in its own module under :mod:`flapopt.commands` and exposes
+Each subcommand lives in its own module under :mod:`flapopt.cli` and exposes
 ``register(subparsers)``; this file only discovers and dispatches them, so adding a
 command never touches another command's code.
 
@@ -29,12 +29,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="flapopt", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    import flapopt.commands as commands
+    import flapopt.cli as commands
 
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         if info.name.startswith("_"):
             continue
-        module = importlib.import_module(f"flapopt.commands.{info.name}")
+        module = importlib.import_module(f"flapopt.cli.{info.name}")
         module.register(sub)
     return parser
 

@@ -43,8 +43,8 @@ def register(subparsers) -> None:
 
 
 def _planform(args):
-    from flapopt.fem import rectangle_planform, triangle_planform
-    from flapopt.wing import SemiEllipse
+    from flapopt.fem.plate import rectangle_planform, triangle_planform
+    from flapopt.model.wing import SemiEllipse
 
     R, C = args.span_mm * 1e-3, args.chord_mm * 1e-3
     if args.planform == "semi-ellipse":
@@ -71,8 +71,8 @@ def _check(args) -> None:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    from flapopt.fem import modal_analysis
-    from flapopt.wing import MassProperties
+    from flapopt.fem.plate import modal_analysis
+    from flapopt.model.wing import MassProperties
 
     pf = _planform(args)
     t = args.thickness_um * 1e-6

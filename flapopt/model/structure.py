@@ -26,7 +26,7 @@ import functools
 import casadi as ca
 
 from flapopt.errors import check_choice
-from flapopt.kinematics import angular_velocity, angular_velocity_ch2
+from flapopt.model.kinematics import angular_velocity, angular_velocity_ch2
 
 CONVENTIONS = ("wing", "ch2")
 
@@ -197,6 +197,6 @@ def forcing_terms(convention, theta, dtheta, ddtheta, a):
 
 
 def _num_omega_dot(convention, theta, dtheta, ddtheta):
-    from flapopt.kinematics import angular_acceleration
+    from flapopt.model.kinematics import angular_acceleration
 
     return angular_acceleration(theta, dtheta, ddtheta, convention=convention)

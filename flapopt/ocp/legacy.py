@@ -19,7 +19,7 @@ Build cost is linear in N: one interval is written once as an SX Function and
 
 The grid is shifted by a fraction of an interval (``grid_offset``, default 0.37) so that
 no collocation node falls on t = T/4, 3T/4, where harmonic strokes reverse and the flow
-speed vanishes; the aerodynamics are regularised there as well (:mod:`flapopt.aero`).
+speed vanishes; the aerodynamics are regularised there as well (:mod:`flapopt.model.aero`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError, check_choice
-from flapopt.result import SolveResult
+from flapopt.ocp.result import SolveResult
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,7 +157,7 @@ class CollocationNLP:
         Extra nlpsol options (merged over :data:`IPOPT_DEFAULTS`).
     compiled : bool
         Evaluate the NLP functions from C compiled once per problem structure and cached on
-        disk (:mod:`flapopt.compiled`): ~2.5× faster solves, minutes to compile the first time.
+        disk (:mod:`flapopt.ocp.compiled`): ~2.5× faster solves, minutes to compile the first time.
     """
 
     def __init__(self, ocp: OCP, intervals: int = 40, scheme: CollocationScheme | None = None, *,
@@ -175,7 +175,7 @@ class CollocationNLP:
         self._build()
         self._library = None
         if compiled:
-            from flapopt.compiled import compiled_library
+            from flapopt.ocp.compiled import compiled_library
 
             self._library = str(compiled_library(lambda: self._make_solver(warm=False), self._nlp))
         self._solvers = {(False, None): self._make_solver(warm=False)}

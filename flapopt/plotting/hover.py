@@ -8,13 +8,13 @@ import pathlib
 
 import numpy as np
 
-from flapopt.hover import HoverProblem
-from flapopt.presets import G
-from flapopt.wingbeat import evaluate_wingbeat
+from flapopt.analysis.wingbeat import evaluate_wingbeat
+from flapopt.design.hover import HoverProblem
+from flapopt.model.constants import G
 
 
 def optimum_wingbeat(problem: HoverProblem, result, c, n_times: int = 1000):
-    """(elastic, rigid) :class:`~flapopt.wingbeat.Wingbeat` at an optimum's kinematics."""
+    """(elastic, rigid) :class:`~flapopt.analysis.wingbeat.Wingbeat` at an optimum's kinematics."""
     P = result.parameters
     kin = problem.kinematics_of(P, float(c[1]))
     wing = problem.wing_at(P, c)

@@ -1,7 +1,7 @@
 """Evaluate one steady wingbeat of a wing with prescribed kinematics.
 
 :func:`evaluate_wingbeat` returns a :class:`Wingbeat`: time series over one period (the
-elastic wing on its periodic steady state, see :mod:`flapopt.simulate`) and the summary
+elastic wing on its periodic steady state, see :mod:`flapopt.analysis.simulate`) and the summary
 of the seed's quantities (lift-to-weight, mean forces and moments, RMS and peak power,
 compliance ratio Λ, Floquet multipliers).
 
@@ -16,16 +16,13 @@ import dataclasses
 
 import numpy as np
 
-from flapopt import power as pw
-from flapopt.aero import AeroCoefficients
-from flapopt.kinematics import Kinematics, wingbeat_times
-from flapopt.model import WingModel
-from flapopt.presets import G
-from flapopt.simulate import integrate, periodic_steady_state
-from flapopt.wing import Wing
-
-UP_INERTIAL = np.array([-1.0, 0.0, 0.0])
-"""Unit vector "up" in the wing's inertial frame XYZ."""
+from flapopt.analysis.simulate import integrate, periodic_steady_state
+from flapopt.model import power as pw
+from flapopt.model.aero import AeroCoefficients
+from flapopt.model.constants import UP_INERTIAL, G
+from flapopt.model.kinematics import Kinematics, wingbeat_times
+from flapopt.model.wing import Wing
+from flapopt.model.wing_model import WingModel
 
 
 @dataclasses.dataclass

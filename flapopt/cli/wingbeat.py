@@ -47,9 +47,9 @@ def _validate(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     _validate(args)
-    from flapopt.kinematics import Kinematics
-    from flapopt.presets import PRESETS, hawkmoth_ch5_modes, preset
-    from flapopt.wingbeat import evaluate_wingbeat
+    from flapopt.analysis.wingbeat import evaluate_wingbeat
+    from flapopt.model.kinematics import Kinematics
+    from flapopt.model.presets import PRESETS, hawkmoth_ch5_modes, preset
 
     if args.preset not in PRESETS:
         raise InputError(f"--preset must be one of {', '.join(PRESETS)}; got {args.preset!r}")

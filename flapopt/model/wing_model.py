@@ -1,8 +1,8 @@
 """The assembled wing model at one instant: kinematics state → every load and power.
 
 :class:`WingModel` joins the pieces (Eq. 4.2 kinematics, the blade-element loads of
-:mod:`flapopt.aero`, the Lagrangian modal wing of :mod:`flapopt.structure`, the power of
-:mod:`flapopt.power`) into one CasADi ``Function`` evaluated pointwise in time. The same
+:mod:`flapopt.model.aero`, the Lagrangian modal wing of :mod:`flapopt.model.structure`, the power of
+:mod:`flapopt.model.power`) into one CasADi ``Function`` evaluated pointwise in time. The same
 function is mapped over time grids for numeric wingbeats, called inside ODE right-hand
 sides for simulation, and inlined into collocation NLPs (with ω_k and ζ_k as inputs so
 they can be decision variables).
@@ -13,12 +13,12 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from flapopt.aero import AeroCoefficients, ShapeIntegrals, aero_loads, aero_power
 from flapopt.errors import check_choice
-from flapopt.kinematics import angular_velocity, rotation_matrix
-from flapopt.power import total_power
-from flapopt.structure import CONVENTIONS, modal_functions, rigid_inertial_moment
-from flapopt.wing import Wing
+from flapopt.model.aero import AeroCoefficients, ShapeIntegrals, aero_loads, aero_power
+from flapopt.model.kinematics import angular_velocity, rotation_matrix
+from flapopt.model.power import total_power
+from flapopt.model.structure import CONVENTIONS, modal_functions, rigid_inertial_moment
+from flapopt.model.wing import Wing
 
 OUTPUTS = (
     "ddq", "omega_wing", "omega_dot_wing", "force_wing", "moment_wing", "force_inertial",
@@ -35,7 +35,7 @@ class WingModel:
     wing : Wing
     coefficients : AeroCoefficients
     convention : {"wing", "ch2"}
-        Frame of the modal equations (see :mod:`flapopt.structure`). Aerodynamics always
+        Frame of the modal equations (see :mod:`flapopt.model.structure`). Aerodynamics always
         use the wing-fixed frame of Eq. 4.2.
     added_mass, rotational_damping : bool
     eps : float

@@ -18,8 +18,8 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError, check_positive
-from flapopt.kinematics import Kinematics
-from flapopt.model import WingModel
+from flapopt.model.kinematics import Kinematics
+from flapopt.model.wing_model import WingModel
 
 _TOL = {"abstol": 1e-13, "reltol": 1e-11, "max_num_steps": 200000}
 

@@ -25,14 +25,16 @@ def _save(fig, path: pathlib.Path) -> str:
 TERM_COLOURS = {"euler": "C0", "centrifugal": "C1", "coriolis": "C2", "softening": "C3", "total": "k"}
 
 
-def ch2_figures(res: dict, out: pathlib.Path) -> list[str]:
-    """Fig. 2.5–2.8, 2.10–2.12, 2.15 analogues from :func:`flapopt.studies.ch2_modal.run`."""
-    from flapopt.studies.ch2_modal import FORCING, modal_vectors, psd
+def ch2_figures(res: dict, out: pathlib.Path, *, forcing, omega_1: float, psd) -> list[str]:
+    """Fig. 2.5–2.8, 2.10–2.12, 2.15 analogues from :func:`flapopt.studies.ch2_modal.run`.
 
+    ``forcing`` (the names of the forcing terms), ``omega_1`` (rad/s, mode 1) and ``psd``
+    (``psd(t, signal) -> (f, p)``) come from the study, so plotting imports no study.
+    """
+    FORCING = tuple(forcing)
     plt = _plt()
     files = []
     fw = res["forward"]
-    w, _ = modal_vectors()
     tp, ex = fw["excitation_t"], fw["excitation"][0]
     n = int(4 / (25.0 * (tp[1] - tp[0])))
     fig, ax = plt.subplots(2, 1, figsize=(8, 6))
@@ -40,12 +42,12 @@ def ch2_figures(res: dict, out: pathlib.Path) -> list[str]:
         ax[0].plot(tp[:n], ex[k][:n], color=TERM_COLOURS[k], label=k)
     ax[0].set(ylabel="forcing, a′ units (1/s²)", title="Fig. 2.5: excitation terms, mode 1, forward flight")
     ax[0].legend(fontsize=8)
-    ax[1].plot(tp[:n], w[0] ** 2 - ex["softening"][:n], color="C3")
+    ax[1].plot(tp[:n], omega_1 ** 2 - ex["softening"][:n], color="C3")
     ax[1].set(xlabel="t (s)", ylabel="stiffness ω₁² − (α̇²cos²β + β̇²) (1/s²)")
     files.append(_save(fig, out / "fig2_5_excitation.png"))
     fig, ax = plt.subplots(figsize=(8, 4))
     for k in (*FORCING, "softening"):
-        f, p = psd(tp, w[0] ** 2 - ex[k] if k == "softening" else ex[k])
+        f, p = psd(tp, omega_1 ** 2 - ex[k] if k == "softening" else ex[k])
         ax.semilogy(f / 25.0, p, color=TERM_COLOURS[k], label=k)
     ax.set(xlim=(0, 6), ylim=(1e-2, None), xlabel="f / f_d", ylabel="PSD", title="Fig. 2.6: PSD, mode 1, forward")
     ax.legend(fontsize=8)

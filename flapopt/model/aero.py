@@ -12,7 +12,7 @@ Sign decisions (``docs/conventions.md``):
 * drag acts *along the relative flow*, i.e. against the wing's motion through the air
   (the seed's Eq. 4.20–4.21 as printed put it along the motion; the printed force is the
   negative of the physical one);
-* ``x_le <= x_te`` (see :mod:`flapopt.wing`), so Eq. 4.27 is a damping;
+* ``x_le <= x_te`` (see :mod:`flapopt.model.wing`), so Eq. 4.27 is a damping;
 * Eq. 4.28–4.29: the extra factor r is dropped (a_z already contains r);
 * Eq. 4.32: the translational part of λ_w enters with + sign (the seed's − makes the
   added pitch inertia negative for a large offset x_s).
@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import check_finite, check_positive
-from flapopt.wing import Planform, SemiEllipse
+from flapopt.model.wing import Planform, SemiEllipse
 
 
 @dataclasses.dataclass(frozen=True)

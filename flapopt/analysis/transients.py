@@ -1,7 +1,7 @@
 """Prescribed stroke-deviation phase transients: impulses, scaling, body yaw rate (seed §4.2.4–4.2.6).
 
 The phase goes from φ₀ to φ_f over N wingbeats, γ = γ₀ sin[ωt + φ_γ(t)] (linear, quintic or a
-user shape, :func:`flapopt.steering.phase_fraction`). Impulses J = ∫₀^{NT} M dt are computed
+user shape, :func:`flapopt.analysis.steering.phase_fraction`). Impulses J = ∫₀^{NT} M dt are computed
 with composite Gauss–Legendre quadrature (``n_sub`` sub-intervals per wingbeat, 5 nodes each),
 accurate to round-off for the smooth inertial terms, so the impulse–momentum relation
 
@@ -19,9 +19,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from flapopt.analysis.steering import GAMMA0_SEED, ORDERS, TERMS, SteeringModel, check_amplitude, mirror_left, unflatten
 from flapopt.errors import InputError
-from flapopt.presets import Insect
-from flapopt.steering import GAMMA0_SEED, ORDERS, TERMS, SteeringModel, check_amplitude, mirror_left, unflatten
+from flapopt.model.presets import Insect
 
 I_ZZ_BODY_HAWKMOTH = 2.43e-7
 """Hawkmoth body yaw moment of inertia I_ZZ,B (kg·m², Hedrick et al., seed §4.2.6)."""
@@ -48,7 +48,7 @@ def transient_impulses(model: SteeringModel, phi0: float, phif: float, wingbeats
         Initial and final deviation phase (rad).
     wingbeats : float
         N > 0; the transient lasts N/f seconds and starts at ωt = 0.
-    shape : "linear", "quintic" or callable (see :func:`flapopt.steering.phase_fraction`)
+    shape : "linear", "quintic" or callable (see :func:`flapopt.analysis.steering.phase_fraction`)
     amplitude : float
         γ₀ (rad).
     n_sub : int
@@ -136,7 +136,7 @@ def two_wing_yaw_rate(model: SteeringModel, phi0: float, phif_right: float, phif
                       n_sub: int = 200) -> dict:
     """Body yaw rate right after a two-wing transient (full nonlinear model), rad/s.
 
-    The left wing is the mirror image (:func:`flapopt.steering.mirror_left`), so the net yaw
+    The left wing is the mirror image (:func:`flapopt.analysis.steering.mirror_left`), so the net yaw
     impulse is J_X(right) − J_X(left model). Returns ``total``, ``aero``, ``inertial`` yaw rates
     (body from rest), the same from the first-order terms (``*_first``) and the peak actuator torque
     |τ_γ| of either wing during the transient (N·m).

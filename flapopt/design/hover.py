@@ -1,6 +1,6 @@
 """Hover at minimum power: kinematics and natural frequency optimised together (seed §5.2.3).
 
-Problem (Eq. 5.16–5.19), on the periodic collocation of :mod:`flapopt.transcription`:
+Problem (Eq. 5.16–5.19), on the periodic collocation of :mod:`flapopt.ocp.legacy`:
 
     minimise   P_RMS² = (1/T) ∫ P(t)² dt           (or mean positive / peak power, or a weighted sum)
     subject to 2 ⟨F_up⟩ / (m g) = 1                  (two-wing mean vertical force = weight)
@@ -27,11 +27,11 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError, check_choice
-from flapopt.kinematics import Fourier, Harmonic, Kinematics
-from flapopt.model import WingModel
-from flapopt.presets import G, Insect, hawkmoth_ch5
-from flapopt.transcription import OCP, CollocationNLP, CollocationScheme
-from flapopt.wingbeat import UP_INERTIAL
+from flapopt.model.constants import UP_INERTIAL, G
+from flapopt.model.kinematics import Fourier, Harmonic, Kinematics
+from flapopt.model.presets import Insect, hawkmoth_ch5
+from flapopt.model.wing_model import WingModel
+from flapopt.ocp.legacy import OCP, CollocationNLP, CollocationScheme
 
 FAMILIES = ("harmonic", "fourier", "free")
 OBJECTIVES = ("rms", "mean_positive", "peak")
@@ -91,7 +91,7 @@ class HoverProblem:
     ipopt_options : dict, optional
         Extra nlpsol/Ipopt options.
     compiled : bool
-        Use C-compiled NLP functions, cached on disk (:mod:`flapopt.compiled`).
+        Use C-compiled NLP functions, cached on disk (:mod:`flapopt.ocp.compiled`).
 
     Notes
     -----
@@ -276,7 +276,7 @@ class HoverProblem:
         return w
 
     def _state_guess(self, kin: Kinematics, omega1: float, zeta: float, periodic: bool = True):
-        from flapopt.simulate import integrate, periodic_steady_state
+        from flapopt.analysis.simulate import integrate, periodic_steady_state
 
         n = self.n_modes
         per = None
@@ -390,11 +390,11 @@ def floquet_collocation(problem: HoverProblem, result, c) -> float:
 def summarise(problem: HoverProblem, result, c, *, n_times: int = 1000) -> dict:
     """The seed's numbers at an optimum, re-evaluated independently in the time domain.
 
-    The optimal kinematics and ω₁ are re-simulated by :func:`flapopt.wingbeat.evaluate_wingbeat`
+    The optimal kinematics and ω₁ are re-simulated by :func:`flapopt.analysis.wingbeat.evaluate_wingbeat`
     (CVODES periodic steady state, 1000 samples), so power, Λ, lift and Floquet multipliers do
     not come from the NLP's own quadrature. Harmonic/Fourier families only.
     """
-    from flapopt.wingbeat import evaluate_wingbeat
+    from flapopt.analysis.wingbeat import evaluate_wingbeat
 
     P = canonical_harmonic(result.parameters) if problem.spec.family == "harmonic" else result.parameters
     f = float(c[1])

@@ -1,6 +1,6 @@
-"""Planforms and triangular meshes for the plate FE of :mod:`flapopt.fem`.
+"""Planforms and triangular meshes for the plate FE of :mod:`flapopt.fem.plate`.
 
-Triangle / rectangle planforms, the outline of any :class:`~flapopt.wing.Planform`, and a
+Triangle / rectangle planforms, the outline of any :class:`~flapopt.model.wing.Planform`, and a
 mesher (triangular lattice + ``scipy.spatial.Delaunay`` with edge recovery, so clamp-polygon
 edges become mesh edges).
 """
@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from flapopt.errors import InputError, check_choice, check_positive
-from flapopt.wing import ChordDistribution, Planform
+from flapopt.model.wing import ChordDistribution, Planform
 
 
 # ---------------------------------------------------------------------------------------------
@@ -257,7 +257,7 @@ def mesh_polygon(pieces: list[np.ndarray], h: float, *,
 
 def mesh_planform(planform: Planform | np.ndarray, h: float, *,
                   lines: list[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Mesh a :class:`~flapopt.wing.Planform` or a user polygon (V, 2) (m), CCW, root on y = 0."""
+    """Mesh a :class:`~flapopt.model.wing.Planform` or a user polygon (V, 2) (m), CCW, root on y = 0."""
     if isinstance(planform, Planform):
         pieces = planform_outline(planform)
     else:

@@ -14,13 +14,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from flapopt.aero import AeroCoefficients
 from flapopt.errors import check_choice
-from flapopt.kinematics import Kinematics
-from flapopt.wing import SQRT_G_CM, MassProperties, ModalData, SemiEllipse, Wing
-
-G = 9.81
-"""Gravitational acceleration (m/s²)."""
+from flapopt.model.aero import AeroCoefficients
+from flapopt.model.constants import G
+from flapopt.model.kinematics import Kinematics
+from flapopt.model.wing import SQRT_G_CM, MassProperties, ModalData, SemiEllipse, Wing
 
 MM = 1e-3
 MG = 1e-6

@@ -11,7 +11,7 @@ yaw axis Z_B = X (§4.2.6) and starts at rest:
 
     I_ZZ,B ω̇_B = [M_aero − M_inertial]_X(right) − [M_aero − M_inertial]_X(left model)
 
-(the left wing is the mirror image, :mod:`flapopt.steering`). The collocation integrates this in
+(the left wing is the mirror image, :mod:`flapopt.analysis.steering`). The collocation integrates this in
 total-momentum form: with ℓ = (I_ZZ,B ω_B + H_X,R − H_X,L)/I_ZZ,B (body plus wings, rad/s),
 ℓ̇ = (M_aero,X,R − M_aero,X,L)/I_ZZ,B and ω_B = ℓ − (H_X,R − H_X,L)/I_ZZ,B, since
 ∫M_inertial dt = ΔH exactly (Eq. 4.10). The net yaw moment is a small difference of large
@@ -32,7 +32,7 @@ Boundary conditions: the steady wingbeat at φ₀ with the body at rest at t = 0
 Objective: w_T·T/T_wb + w_τ·τ_max/τ_ref + ρ ∫ Σ (φ̈/ω²)² dt/T_wb (ρ small: it removes the singular
 arcs of the control-affine problem). Minimum time: w_T = 1 and τ_max fixed at the limit; minimum
 peak torque at a given duration: w_τ = 1 and T fixed. Both use one NLP (free-time collocation of
-:mod:`flapopt.transcription`, with ``grid_offset = 0`` so that t = 0 is the start of the transition).
+:mod:`flapopt.ocp.legacy`, with ``grid_offset = 0`` so that t = 0 is the start of the transition).
 """
 
 from __future__ import annotations
@@ -44,11 +44,11 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from flapopt.analysis.steering import GAMMA0_SEED, SteeringModel, phase_fraction
+from flapopt.analysis.transients import I_ZZ_BODY_HAWKMOTH, RAD_S_TO_DEG_S
 from flapopt.errors import InputError, check_choice
-from flapopt.presets import Insect
-from flapopt.steering import GAMMA0_SEED, SteeringModel, phase_fraction
-from flapopt.transcription import OCP, CollocationNLP, CollocationScheme
-from flapopt.transients import I_ZZ_BODY_HAWKMOTH, RAD_S_TO_DEG_S
+from flapopt.model.presets import Insect
+from flapopt.ocp.legacy import OCP, CollocationNLP, CollocationScheme
 
 KINDS = ("yaw_rate", "phase")
 TAU_REF = 1e-3  # N·m

@@ -42,9 +42,9 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError, check_choice
-from flapopt.kinematics import rotation_matrix
-from flapopt.model import OUTPUTS, WingModel
-from flapopt.presets import Insect, hawkmoth_ch4
+from flapopt.model.kinematics import rotation_matrix
+from flapopt.model.presets import Insect, hawkmoth_ch4
+from flapopt.model.wing_model import OUTPUTS, WingModel
 
 DEG = math.pi / 180.0
 GAMMA0_SEED = 10.0 * DEG
@@ -137,12 +137,12 @@ class SteeringModel:
     Parameters
     ----------
     insect : Insect
-        Default :func:`flapopt.presets.hawkmoth_ch4` (Table 4.1, x_s = b). Modes are ignored
+        Default :func:`flapopt.model.presets.hawkmoth_ch4` (Table 4.1, x_s = b). Modes are ignored
         (Ch. 4 wings are rigid).
     added_mass, rotational_damping : bool
         Switch the added-mass and rotational-damping loads (Eq. 4.26–4.32).
     eps : float
-        Aerodynamic regularisation speed at stroke reversal (rad/s), see :mod:`flapopt.aero`.
+        Aerodynamic regularisation speed at stroke reversal (rad/s), see :mod:`flapopt.model.aero`.
 
     Attributes
     ----------

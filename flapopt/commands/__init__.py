@@ -1,1 +1,0 @@
-"""Subcommands of the ``flapopt`` CLI: one module per command, each with ``register(subparsers)``."""

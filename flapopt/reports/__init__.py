@@ -1,1 +1,0 @@
-"""Reports and figures: consume solve results; nothing in the library imports this package."""
