@@ -15,7 +15,10 @@ nav:
       - Reproducing the dissertation: reproduction.md
   - Theory:
       - The model core (equation ↔ code): model.md
-      - Transcription and the hover problem: transcription.md
+      - Optimal-control problems (flapopt.ocp): transcription.md
+      - Gallery of problems: gallery.md
+      - What success means: success.md
+      - Performance: performance.md
       - Conventions and seed slips: conventions.md
       - Validation against the seed: validation.md
   - Developer guide: developer.md
@@ -29,8 +32,7 @@ nav:
       - model: api/model.md
       - simulate: api/simulate.md
       - wingbeat: api/wingbeat.md
-      - transcription: api/transcription.md
-      - result: api/result.md
+      - ocp: api/ocp.md
       - hover: api/hover.md
       - fem: api/fem.md
       - steering: api/steering.md

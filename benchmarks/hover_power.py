@@ -29,9 +29,10 @@ import numpy as np
 from scipy import integrate as si
 from scipy import optimize
 
-from flapopt.design.hover import HoverProblem, floquet_collocation, solve_hover, sweep_natural_frequency
+from flapopt.design.hover import HoverProblem
 from flapopt.design.hover_search import global_search
-from flapopt.model.constants import UP_INERTIAL
+from flapopt.design.hover_sweeps import sweep_natural_frequency
+from flapopt.model.constants import UP_INERTIAL, G
 from flapopt.model.kinematics import Harmonic, Kinematics
 
 X_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 2 * math.pi * 100])
@@ -144,13 +145,12 @@ def main():
         t0 = time.perf_counter()
         hpc = HoverProblem(ipopt_options={"ipopt.max_iter": 150}, compiled=True)
         t_cached = time.perf_counter() - t0
-        cc = hpc.fixed()
-        global_search(hpc, starts=2, seed=99, c=cc)
+        global_search(hpc, starts=2, seed=99)
         t0 = time.perf_counter()
-        sc = global_search(hpc, starts=20, seed=0, c=cc)
+        sc = global_search(hpc, starts=20, seed=0)
         t_sc = time.perf_counter() - t0
         conv_c = [x for x in sc.candidates if x["success"]]
-        sw = sweep_natural_frequency(hpc, sc.best, cc, np.geomspace(60, 200, 20), with_summary=False)
+        sw = sweep_natural_frequency(hpc, sc.best, np.geomspace(60, 200, 20), with_summary=False)
         report["flapopt_compiled"] = {
             "first_build_with_compile_or_cache_s": t_first, "build_from_cache_s": t_cached,
             "cold_solve_s_median": statistics.median(x["solve_s"] for x in conv_c),
@@ -165,26 +165,27 @@ def main():
         t0 = time.perf_counter()
         hp = HoverProblem(ipopt_options={"ipopt.max_iter": 150})
         builds.append(time.perf_counter() - t0)
-    c = hp.fixed()
-    global_search(hp, starts=2, seed=99, c=c)  # warm-up: creates the warm-start solver
+    pars = hp.parameters()
+    c = np.array([pars["body_mass"] * G, pars["frequency_hz"], pars["damping_ratio"]])  # weight N, f Hz, ζ
+    global_search(hp, starts=2, seed=99)  # warm-up: creates the warm-start solver
     t0 = time.perf_counter()
-    search = global_search(hp, starts=20, seed=0, c=c)
+    search = global_search(hp, starts=20, seed=0)
     t_search = time.perf_counter() - t0
     conv = [x for x in search.candidates if x["success"]]
     # common starts for (a), (b), (c): seeded like the search (perturbed continuation kinematics)
     rng = np.random.default_rng(1)
-    base = search.best.parameters
+    base = search.best.variables
     x0s, cold = [], []
     for _ in range(max(args.seed_starts, args.hb_starts, 5)):
         P = {k: base[k] + (math.radians(rng.normal(0, 4)) if "amplitude" in k else rng.normal(0, 0.15))
              for k in ("roll_amplitude", "pitch_amplitude", "pitch_phase", "deviation_amplitude", "deviation_phase")}
         P["natural_frequency"] = base["natural_frequency"] * math.exp(rng.normal(0, 0.15))
-        x0s.append(np.array([P[k] for k in hp.p_names]) / X_SCALE)
-        cold.append(solve_hover(hp, hp.start(**P, c=c), c))
+        x0s.append(np.array([P[k] for k in hp.variable_names]) / X_SCALE)
+        cold.append(hp.solve(hp.start(**P)))
     st = hp.nlp._solvers[(False, None)].stats()
     fun_t = sum(float(st.get(f"t_wall_{k}", 0)) for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"))
     tot_t = cold[-1].timings["solve_s"]
-    sweep = sweep_natural_frequency(hp, search.best, c, np.geomspace(60, 200, 20), with_summary=False)
+    sweep = sweep_natural_frequency(hp, search.best, np.geomspace(60, 200, 20), with_summary=False)
     warm = [r["solve_s"] for r in sweep if r["success"]]
     a_med = statistics.median(x["solve_s"] for x in conv)
     report["flapopt"] = {
@@ -196,7 +197,7 @@ def main():
         "last_solve_function_evaluations_s": fun_t, "last_solve_total_s": tot_t,
         "last_solve_ipopt_and_linear_algebra_s": tot_t - fun_t,
         "note_jit": "CasADi JIT (gcc -O1) measured once: solve 21 ms vs 58 ms interpreted, but build 279 s: not used",
-        "best_objective": search.best.objective, "floquet": floquet_collocation(hp, search.best, c),
+        "best_objective": search.best.objective, "floquet": search.best.floquet_max_abs,
     }
     # (b) and (c) from the same starts (in the scaled variables of x = [α₀, β₀, φ_β, γ₀, φ_γ, ω₁])
     sp = ScipyHover(hp, c)

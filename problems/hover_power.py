@@ -19,12 +19,13 @@ import math
 import pathlib
 import statistics
 import sys
-from types import SimpleNamespace
 
 import numpy as np
 
-from flapopt.design.hover import HoverProblem, HoverSpec, solve_hover, summarise, sweep_natural_frequency
+from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search
+from flapopt.design.hover_sweeps import sweep_natural_frequency
+from flapopt.ocp import Solution
 
 
 def parse_args(argv=None):
@@ -50,25 +51,23 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
-    # 1. the elastic-wing problem, built once
+    # 1. the elastic-wing problem (Table 5.1 hawkmoth), built once
     elastic = HoverProblem(spec=HoverSpec(objective=args.objective), intervals=args.intervals,
                            degree=args.degree, ipopt_options={"ipopt.max_iter": 150}, compiled=args.compiled)
-    c = elastic.fixed()
 
-    # 2. global search for the best stable optimum
-    search = global_search(elastic, starts=args.starts, seed=args.seed, c=c)
+    # 2. global search for the best stable optimum, re-checked in the time domain
+    search = global_search(elastic, starts=args.starts, seed=args.seed)
     if search.best is None:
         print(json.dumps({"status": "no stable optimum found", "starts": search.starts}))
         return 1
     best = search.best
-    summary = summarise(elastic, best, c)
+    summary = summarise(elastic, best)
 
-    # 3. the rigid-wing problem, from the elastic optimum's kinematics
+    # 3. the rigid-wing problem, started from the elastic optimum's kinematics
     rigid = HoverProblem(spec=HoverSpec(elastic=False, objective=args.objective), intervals=args.intervals,
                          degree=args.degree)
-    w0 = rigid.nlp.initial_guess([best.parameters[k] for k in rigid.p_names])
-    rig = solve_hover(rigid, w0, c)
-    rig_summary = summarise(rigid, rig, c)
+    rig = rigid.solve({k: best.variables[k] for k in rigid.variable_names})
+    rig_summary = summarise(rigid, rig)
 
     solves = [x for x in search.candidates if x["success"]]
     summary.update({
@@ -82,41 +81,37 @@ def main(argv=None) -> int:
         "iterations_median": statistics.median(x["iterations"] for x in solves),
         "build_time_s": elastic.nlp.build_time,
         "search_wall_time_s": search.wall_time_s,
-        "rigid_optimum": {k: rig_summary[k] for k in ("status", "power_rms_W", "roll_amplitude_deg",
+        "rigid_optimum": {k: rig_summary[k] for k in ("status", "success", "power_rms_W", "roll_amplitude_deg",
                                                       "pitch_amplitude_deg", "pitch_phase_rad", "lift_to_weight",
-                                                      "peak_power_per_mass_W_per_kg")},
+                                                      "peak_power_per_mass_W_per_kg", "active_bounds")},
         "compliance_ratio_vs_rigid_optimum": rig_summary["power_rms_W"] / summary["power_rms_W"],
         "intervals": args.intervals, "degree": args.degree, "objective_kind": args.objective,
     })
 
     # 4. figures, trajectories and the ω₁ sweeps (Fig. 5.4–5.6)
     if not args.no_plots:
-        from flapopt.plotting.hover import (
-            optimum_wingbeat,
-            plot_power,
-            plot_sweep,
-            write_trajectories,
-        )
+        from flapopt.plotting.hover import optimum_wingbeat, plot_power, plot_sweep, write_trajectories
 
-        el, rg = optimum_wingbeat(elastic, best, c)
+        el, rg = optimum_wingbeat(elastic, best)
         write_trajectories(out / "trajectories.csv", el, rg)
         grid = np.geomspace(30.0, 500.0, 60)
-        fixed = sweep_natural_frequency(elastic, best, c, grid, reoptimise=False)
-        reopt = sweep_natural_frequency(elastic, best, c, grid, reoptimise=True)
-        figs = plot_power(out, el, rg, float(c[1]))
+        fixed = sweep_natural_frequency(elastic, best, grid, reoptimise=False)
+        reopt = sweep_natural_frequency(elastic, best, grid, reoptimise=True)
+        figs = plot_power(out, el, rg, best.parameters["frequency_hz"])
         figs.append(plot_sweep(out, fixed, reopt, summary["natural_frequency_hz"]))
         summary["figures"] = figs
         summary["sweep_warm_solve_time_median_s"] = statistics.median(r["solve_s"] for r in reopt if r["success"])
         (out / "sweep.json").write_text(json.dumps({"fixed_kinematics": fixed, "reoptimised": reopt}, indent=1,
                                                    default=float))
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    (out / "solution.json").write_text(best.to_json())
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
     else:
-        keys = ("status", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad", "deviation_amplitude_deg",
-                "natural_frequency_hz", "power_rms_W", "power_rms_rigid_W", "compliance_ratio",
-                "peak_power_per_mass_W_per_kg", "lift_to_weight", "floquet_max_abs", "starts", "starts_at_best",
-                "solve_time_median_s", "build_time_s")
+        keys = ("status", "success", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
+                "deviation_amplitude_deg", "natural_frequency_hz", "power_rms_W", "power_rms_rigid_W",
+                "compliance_ratio", "peak_power_per_mass_W_per_kg", "lift_to_weight", "floquet_max_abs",
+                "active_bounds", "starts", "starts_at_best", "solve_time_median_s", "build_time_s")
         for k in keys:
             print(f"{k:32s} {summary[k]}")
         print(f"wrote {out}/summary.json")
@@ -127,48 +122,32 @@ def main(argv=None) -> int:
 
 
 class _BatchHover:
-    """The hover problem in the batch protocol: ``solve(params, start=, seed=, ...) -> dict``."""
+    """The hover problem in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``."""
 
     parameters = {"natural_frequency_hz": None, "frequency_hz": 25.0, "body_mass_kg": 1.648e-3,
                   "damping_ratio": 0.01}
 
-    def __init__(self, intervals: int = 40, degree: int = 3, objective: str = "rms", keep_warm_data: bool = False):
-        self.keep_warm_data = keep_warm_data
+    def __init__(self, intervals: int = 40, degree: int = 3, objective: str = "rms"):
         self.problem = HoverProblem(spec=HoverSpec(objective=objective), intervals=intervals, degree=degree,
                                     ipopt_options={"ipopt.max_iter": 150})
 
-    def solve(self, params: dict, *, start: int = 0, seed: int = 0, max_iter=None, warm_start=None) -> dict:
+    def solve(self, params: dict, *, start: int = 0, seed: int = 0, max_iter=None, warm_start=None):
         unknown = set(params) - set(self.parameters)
         if unknown:
             raise ValueError(f"unknown hover parameter(s): {sorted(unknown)}; allowed: {sorted(self.parameters)}")
         hp = self.problem
-        c = hp.fixed(body_mass=params.get("body_mass_kg"), frequency_hz=params.get("frequency_hz"),
-                     damping_ratio=params.get("damping_ratio"))
-        rng = np.random.default_rng([seed, start])
+        pars = hp.parameters(body_mass=params.get("body_mass_kg"), frequency_hz=params.get("frequency_hz"),
+                             damping_ratio=params.get("damping_ratio"))
         f1 = params.get("natural_frequency_hz")
-        w0 = hp.start(roll_amplitude=math.radians(rng.uniform(45, 75)),
-                      pitch_amplitude=math.radians(rng.uniform(40, 75)), pitch_phase=rng.uniform(1.3, 1.9),
-                      natural_frequency=2 * math.pi * (f1 or rng.uniform(60, 150)),
-                      c=c)
-        warm = None
-        if warm_start and warm_start.get("w") is not None and warm_start.get("lam_x") is not None:
-            # continuation (flapopt.batch.trade): start from the previous solution, primal and dual
-            w0 = np.asarray(warm_start["w"], float)
-            warm = SimpleNamespace(lam_x=np.asarray(warm_start["lam_x"]), lam_g=np.asarray(warm_start["lam_g"]))
-        res = solve_hover(hp, w0, c, natural_frequency=None if f1 is None else 2 * math.pi * f1,
-                          max_iter=max_iter, warm=warm)
-        outputs = {"power_rms_W": math.sqrt(max(res.outputs["integrals"][0], 0) / res.outputs["period_s"])
-                   if res.success else None}
-        if res.success:
-            from flapopt.design.hover import floquet_collocation
-
-            outputs["floquet_max_abs"] = floquet_collocation(hp, res, c)
-            outputs["natural_frequency_hz"] = res.parameters["natural_frequency"] / 2 / math.pi
-        return {"status": res.status, "success": res.success, "objective": res.objective,
-                "x": [float(v) for v in res.parameters.values()], "iterations": res.iterations,
-                "solve_time_s": res.timings.get("solve_s", float("nan")), "outputs": outputs,
-                **({"w": res.x.tolist(), "lam_x": res.lam_x.tolist(), "lam_g": res.lam_g.tolist()}
-                   if self.keep_warm_data and res.success else {})}
+        warm = warm_start if isinstance(warm_start, Solution) and warm_start.nlp is hp.nlp else None
+        w0 = None
+        if warm is None:
+            rng = np.random.default_rng([seed, start])
+            w0 = hp.start(roll_amplitude=math.radians(rng.uniform(45, 75)),
+                          pitch_amplitude=math.radians(rng.uniform(40, 75)), pitch_phase=rng.uniform(1.3, 1.9),
+                          natural_frequency=2 * math.pi * (f1 or rng.uniform(60, 150)), parameters=pars)
+        return hp.solve(w0, parameters=pars, natural_frequency=None if f1 is None else 2 * math.pi * f1,
+                        max_iter=max_iter, warm=warm)
 
 
 def build_problem(**settings):

@@ -19,16 +19,9 @@ import pathlib
 
 import numpy as np
 
-from flapopt.design.hover import (
-    HoverProblem,
-    HoverSpec,
-    epsilon_constraint,
-    solve_hover,
-    summarise,
-    sweep_fixed,
-    sweep_natural_frequency,
-)
+from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search
+from flapopt.design.hover_sweeps import pareto_bound, sweep_natural_frequency, sweep_parameter
 from flapopt.model.presets import preset
 
 
@@ -42,26 +35,23 @@ def main(argv=None) -> int:
 
     # 1. hawkmoth: optimum, then sweeps along its branch
     moth = HoverProblem(ipopt_options={"ipopt.max_iter": 150})
-    c = moth.fixed()
-    best = global_search(moth, starts=8, seed=0, c=c).best
-    base = summarise(moth, best, c)
-    vs_w1 = sweep_natural_frequency(moth, best, c, np.geomspace(60.0, 400.0, 16), with_summary=True)
-    vs_f = sweep_fixed(moth, best, c, "frequency_hz", np.linspace(18.0, 36.0, 10))
+    best = global_search(moth, starts=8, seed=0).best
+    base = summarise(moth, best)
+    vs_w1 = sweep_natural_frequency(moth, best, np.geomspace(60.0, 400.0, 16), with_summary=True)
+    vs_f = sweep_parameter(moth, best, "frequency_hz", np.linspace(18.0, 36.0, 10))
 
     # 2. Pareto front: power against the largest pitch amplitude allowed
-    front = epsilon_constraint(moth, best, c, "pitch_amplitude", np.radians(np.linspace(40.0, 68.0, 8)))
+    front = pareto_bound(moth, best, "pitch_amplitude", np.radians(np.linspace(40.0, 68.0, 8)))
 
     # 3. the three presets side by side (rigid wings: the seed gives modes only for the hawkmoth)
     presets = {}
     for name in ("hawkmoth-ch4", "bumblebee", "fruitfly"):
         insect = preset(name)
         hp = HoverProblem(insect, HoverSpec(elastic=False), intervals=30)
-        ci = hp.fixed()
-        w0 = hp.start(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(45), c=ci)
-        r = solve_hover(hp, w0, ci)
-        s = summarise(hp, r, ci)
-        presets[name] = {k: s[k] for k in ("status", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
-                                           "power_rms_W", "lift_to_weight")}
+        r = hp.solve(hp.start(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(45)))
+        s = summarise(hp, r)
+        presets[name] = {k: s[k] for k in ("status", "success", "roll_amplitude_deg", "pitch_amplitude_deg",
+                                           "pitch_phase_rad", "power_rms_W", "lift_to_weight", "active_bounds")}
         presets[name]["power_rms_per_body_mass_W_per_kg"] = 2 * s["power_rms_W"] / insect.body_mass
         presets[name]["wing_length_mm"] = insect.wing.planform.span * 1e3
 

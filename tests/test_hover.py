@@ -7,10 +7,8 @@ import numpy as np
 import pytest
 
 from flapopt.analysis.simulate import integrate, periodic_steady_state
-from flapopt.design.hover import HoverProblem, HoverSpec, floquet_collocation, solve_hover, summarise
+from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search
-from flapopt.model.kinematics import Kinematics
-from flapopt.ocp.legacy import CollocationScheme
 
 
 @pytest.fixture(scope="module")
@@ -20,20 +18,19 @@ def elastic():
 
 @pytest.fixture(scope="module")
 def optimum(elastic):
-    c = elastic.fixed()
-    search = global_search(elastic, starts=6, seed=0, c=c)
-    return search, c
+    return global_search(elastic, starts=6, seed=0)
 
 
-def _near_optimum_start(problem, c):
+def _near_optimum_start(problem):
     return problem.start(roll_amplitude=math.radians(59), pitch_amplitude=math.radians(68), pitch_phase=1.6,
-                         natural_frequency=2 * math.pi * 83, c=c)
+                         natural_frequency=2 * math.pi * 83)
 
 
 def test_optimum_against_table_5_2(elastic, optimum):
-    search, c = optimum
+    search = optimum
     assert search.best is not None and search.best.success
-    s = summarise(elastic, search.best, c)
+    s = summarise(elastic, search.best)
+    assert s["success"] and s["stable"] and s["active_bounds"] == []
     # Table 5.2: α₀ 59.5°, β₀ 68.7°, φ_β 1.58 rad, γ₀ ≈ 0, ω₁ 84.6 Hz, Λ 1.32, 95 W/kg (docs/validation.md)
     assert s["roll_amplitude_deg"] == pytest.approx(59.5, abs=1.0)
     assert s["pitch_amplitude_deg"] == pytest.approx(68.7, abs=1.0)
@@ -49,28 +46,25 @@ def test_optimum_against_table_5_2(elastic, optimum):
 
 
 def test_lift_constraint_feasible_rigid_and_elastic(elastic, optimum):
-    search, c = optimum
-    assert search.best.outputs["max_constraint_violation"] <= 1e-8
+    search = optimum
+    assert search.best.max_constraint_violation <= 1e-8
     rigid = HoverProblem(spec=HoverSpec(elastic=False))
-    w0 = rigid.nlp.initial_guess([search.best.parameters[k] for k in rigid.p_names])
-    r = solve_hover(rigid, w0, c)
-    assert r.success and r.outputs["max_constraint_violation"] <= 1e-8
-    s_el = summarise(elastic, search.best, c)
-    s_rg = summarise(rigid, r, c)
+    r = rigid.solve({k: search.best.variables[k] for k in rigid.variable_names})
+    assert r.success and r.max_constraint_violation <= 1e-8
+    s_el = summarise(elastic, search.best)
+    s_rg = summarise(rigid, r)
     # the rigid optimum needs more power than the elastic one: Λ against the rigid optimum > 1
     assert s_rg["power_rms_W"] / s_el["power_rms_W"] > 1.0
     assert s_rg["lift_to_weight"] == pytest.approx(1.0, abs=1e-4)
 
 
 def test_mesh_convergence_and_order():
-    c = None
     values = {}
     for N in (10, 20, 40, 80):
         hp = HoverProblem(intervals=N, degree=3)
-        c = hp.fixed()
-        r = solve_hover(hp, _near_optimum_start(hp, c), c)
+        r = hp.solve(_near_optimum_start(hp))
         assert r.success
-        values[N] = np.r_[r.objective, [r.parameters[k] for k in hp.p_names if "deviation" not in k]]
+        values[N] = np.r_[r.objective, [r.variables[k] for k in hp.variable_names if "deviation" not in k]]
     rel = np.abs(values[80] - values[40]) / np.abs(values[80])
     assert rel.max() < 1e-4
     e = [np.abs(values[N] - values[80])[0] for N in (10, 20)]
@@ -80,36 +74,33 @@ def test_mesh_convergence_and_order():
 
 
 def test_resimulation_stays_on_the_orbit_and_floquet_agree(elastic, optimum):
-    search, c = optimum
-    best = search.best
-    P = best.parameters
-    kin = Kinematics.harmonic(roll_amplitude=P["roll_amplitude"], pitch_amplitude=P["pitch_amplitude"],
-                              pitch_phase=P["pitch_phase"], deviation_amplitude=P["deviation_amplitude"],
-                              deviation_phase=P["deviation_phase"], frequency=float(c[1]))
+    best = optimum.best
+    kin = elastic.kinematics_of(best)
     model = elastic.model
-    wn, zeta = np.array([P["natural_frequency"]]), np.array([float(c[2])])
-    sol = elastic.nlp.unpack(best.x, c)
-    t0, x0 = sol["t_start"][0], sol["x_start"][0]
-    T = sol["T"]
+    wn, zeta = np.array([best.variables["natural_frequency"]]), np.array([best.parameters["damping_ratio"]])
+    t_nodes, q = best.sample("q")
+    _, dq = best.sample("dq")
+    t0, x0, T = t_nodes[0], np.r_[q[0], dq[0]], best.T
     # independent integrator (CVODES) over 30 wingbeats from the collocated state
     t_out = t0 + T * np.arange(1, 31)
     xs = integrate(model, kin, x0, t_out, omega_n=wn, zeta=zeta, t0=t0)
-    scale = np.abs(sol["x"]).max(axis=0)
+    scale = np.abs(np.c_[q, dq]).max(axis=0)
     assert np.all(np.abs(xs - x0).max(axis=0) < 1e-4 * scale)
     # and inside the period it follows the collocation polynomial
     tt = t0 + np.linspace(0, T, 37)[1:]
-    np.testing.assert_allclose(integrate(model, kin, x0, tt, omega_n=wn, zeta=zeta, t0=t0),
-                               elastic.nlp.interpolate(best.x, c, tt), atol=1e-4 * scale.max())
+    colloc = np.c_[best.sample("q", tt)[1], best.sample("dq", tt)[1]]
+    np.testing.assert_allclose(integrate(model, kin, x0, tt, omega_n=wn, zeta=zeta, t0=t0), colloc,
+                               atol=1e-4 * scale.max())
     per = periodic_steady_state(model, kin, omega_n=wn, zeta=zeta)
-    assert floquet_collocation(elastic, best, c) == pytest.approx(per.floquet_max_abs, rel=1e-3)
+    assert best.floquet_max_abs == pytest.approx(per.floquet_max_abs, rel=1e-3)
 
 
 def test_nlp_derivatives_match_finite_differences(elastic, rng):
     nlp = elastic.nlp._nlp
     f = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
     J = f.jacobian()
-    c = elastic.fixed()
-    w = _near_optimum_start(elastic, c) * (1 + 0.01 * rng.standard_normal(elastic.nlp.nw))
+    c = elastic.nlp.parameter_vector()
+    w = _near_optimum_start(elastic) * (1 + 0.01 * rng.standard_normal(elastic.nlp.nw))
     jac = J(w, c, *f(w, c))
     dfdw = np.asarray(jac[0].full()).ravel()
     dgdw = np.asarray(jac[2].full())
@@ -124,33 +115,21 @@ def test_nlp_derivatives_match_finite_differences(elastic, rng):
 
 
 def test_multistart_is_deterministic(elastic):
-    c = elastic.fixed()
-    a = global_search(elastic, starts=4, seed=7, c=c)
-    b = global_search(elastic, starts=4, seed=7, c=c)
+    a = global_search(elastic, starts=4, seed=7)
+    b = global_search(elastic, starts=4, seed=7)
     assert [x["objective"] for x in a.candidates] == [x["objective"] for x in b.candidates]
-    d = global_search(elastic, starts=4, seed=8, c=c)
+    d = global_search(elastic, starts=4, seed=8)
     assert len(d.candidates) == 4
 
 
 def test_fourier_family_contains_the_harmonic_optimum(elastic, optimum):
-    search, c = optimum
+    search = optimum
     hf = HoverProblem(spec=HoverSpec(family="fourier", n_harmonics=1))
-    P = search.best.parameters
+    P = search.best.variables
     w0 = hf.start(roll_amplitude=P["roll_amplitude"], pitch_amplitude=P["pitch_amplitude"],
-                  pitch_phase=P["pitch_phase"], natural_frequency=P["natural_frequency"], c=c)
-    r = solve_hover(hf, w0, c)
+                  pitch_phase=P["pitch_phase"], natural_frequency=P["natural_frequency"])
+    r = hf.solve(w0)
     assert r.success and r.objective <= search.best.objective * (1 + 1e-9)
-
-
-def test_collocation_scheme_is_exact_for_polynomials():
-    sch = CollocationScheme(4)
-    C, D, B = sch.matrices()
-    tau = sch.nodes
-    for k in range(0, 5):
-        np.testing.assert_allclose((tau**k) @ C, k * tau ** max(k - 1, 0) * (k > 0), atol=1e-12)
-        assert (tau**k) @ D == pytest.approx(1.0)
-    for k in range(0, 2 * 4 - 1):  # Radau: ∫ exact to degree 2d − 2
-        assert (tau**k) @ B == pytest.approx(1.0 / (k + 1), rel=1e-12)
 
 
 def test_bad_hover_inputs_are_rejected():
@@ -161,7 +140,16 @@ def test_bad_hover_inputs_are_rejected():
     with pytest.raises(InputError, match="natural_frequency_bounds_hz"):
         HoverSpec(natural_frequency_bounds_hz=(0.0, 10.0))
     with pytest.raises(InputError, match="intervals"):
-        HoverProblem(intervals=1)
+        HoverProblem(intervals=0)
     hp = HoverProblem(spec=HoverSpec(elastic=False), intervals=4)
     with pytest.raises(InputError, match="body_mass"):
-        hp.fixed(body_mass=-1.0)
+        hp.parameters(body_mass=-1.0)
+    with pytest.raises(InputError, match="frequency_hz"):
+        hp.parameters(frequency_hz=0.0)
+    with pytest.raises(InputError, match="damping_ratio"):
+        hp.parameters(damping_ratio=-0.1)
+    el = HoverProblem(intervals=4)
+    with pytest.raises(InputError, match="natural_frequency"):  # 0.01 Hz is below the spec's 1 Hz bound
+        el.solve(natural_frequency=2 * math.pi * 0.01)
+    with pytest.raises(InputError, match="natural_frequency"):
+        el.solve(natural_frequency=-2 * math.pi * 80)

@@ -6,12 +6,14 @@ structure as ``factory(**fixed_settings)`` and returns an object with
 ``parameters``
     dict ``name -> default`` of the solve parameters; the runner rejects sweep
     parameters that are not in it.
-``solve(params, *, start, seed, max_iter, warm_start) -> dict``
-    one solve, returning a JSON-serialisable dict with ``status`` (str), ``success``
+``solve(params, *, start, seed, max_iter, warm_start) -> Solution | dict``
+    one solve, returning a :class:`flapopt.ocp.Solution` (the one result type of every solve;
+    the store keeps its :meth:`~flapopt.ocp.Solution.to_record`) or, for problems outside
+    flapopt's OCP layer, a JSON-serialisable dict with ``status`` (str), ``success``
     (bool), ``objective`` (float or None), ``x`` (list of floats), ``iterations`` (int),
-    ``solve_time_s`` (float) and ``outputs`` (dict of scalars).  Extra keys are allowed
-    (for instance multipliers a warm start can use) and are passed back as
-    ``warm_start`` by the continuation helpers.
+    ``solve_time_s`` (float) and ``outputs`` (dict of scalars).  The continuation helpers
+    pass the previous result back as ``warm_start`` (the Solution itself, or the dict with
+    its extra keys).
 
 A script reference names a Python file (relative to the spec file, else to the current
 directory) that defines a module-level ``build_problem(**fixed_settings)``.
@@ -153,8 +155,11 @@ def normalise_result(result: Any) -> dict:
     TypeError
         If ``result`` is not a dict or misses a required key.
     """
+    if callable(getattr(result, "to_record", None)):  # a flapopt.ocp.Solution
+        original = result
+        result = dict(result.to_record(), result=original)
     if not isinstance(result, dict):
-        raise TypeError(f"solve() must return a dict, got {type(result).__name__}")
+        raise TypeError(f"solve() must return a Solution or a dict, got {type(result).__name__}")
     missing = [k for k in REQUIRED_KEYS if k not in result]
     if missing:
         raise TypeError(f"solve() result misses key(s) {', '.join(missing)}")

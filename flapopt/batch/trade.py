@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from flapopt.batch.problem import build_problem, normalise_result, resolve_reference
 from flapopt.errors import InputError
+from flapopt.ocp.continuation import continuation
 
 __all__ = ["continuation_sweep", "pareto_front", "pareto_filter", "get_value"]
 
@@ -41,8 +42,11 @@ def _solve(problem, params: dict, *, start: int, seed: int, max_iter, warm: dict
             "warm_started": warm is not None}
 
 
-def _warm(row: dict) -> dict:
-    """The warm start handed to the next solve: the previous result, with its extra keys."""
+def _warm(row: dict):
+    """The warm start handed to the next solve: the previous Solution itself when the problem returned
+    one, else the previous result dict with its extra keys."""
+    if row.get("result") is not None:
+        return row["result"]
     return {k: v for k, v in row.items() if k not in ("params", "warm_started", "error")}
 
 
@@ -120,37 +124,31 @@ def continuation_sweep(problem, param: str, values: Sequence[float], *, fixed: d
     if anchor not in vals:
         raise InputError(f"anchor {anchor!r} is not one of the sweep values")
     base = dict(params or {})
-    best = None
-    for s in range(max(1, anchor_starts)):
-        row = _solve(problem, {**base, param: anchor}, start=s, seed=seed + s, max_iter=max_iter, warm=None)
-        if best is None or (row["success"] and (not best["success"] or row["objective"] < best["objective"])):
-            best = row
-    best.update(step=0, warm_from=None)
-    out = {anchor: best}
-    i0 = vals.index(anchor)
-    step = 1
-    for direction in (vals[i0 + 1:], vals[:i0][::-1]):
-        prev_val, prev = anchor, best
-        for v in direction:
-            row = _step(problem, base, param, prev_val, prev, v, max_iter, refine)
-            row.update(step=step, warm_from=prev_val)
-            step += 1
-            out[v] = row
-            if row["success"]:
-                prev_val, prev = v, row
-    return [out[v] for v in vals]
+    order = []
 
+    def step(v, warm):
+        if warm is None:  # the anchor: best of anchor_starts cold starts
+            best = None
+            for s in range(max(1, anchor_starts)):
+                row = _solve(problem, {**base, param: v}, start=s, seed=seed + s, max_iter=max_iter, warm=None)
+                if best is None or (row["success"] and (not best["success"] or row["objective"] < best["objective"])):
+                    best = row
+            row = best
+        else:
+            row = _solve(problem, {**base, param: v}, start=warm["start"], seed=warm["seed"], max_iter=max_iter,
+                         warm=_warm(warm))
+            row["warm_from"] = warm["params"][param]
+        order.append(row)
+        return row
 
-def _step(problem, base, param, v0, row0, v1, max_iter, refine) -> dict:
-    row = _solve(problem, {**base, param: v1}, start=row0["start"], seed=row0["seed"], max_iter=max_iter,
-                 warm=_warm(row0) if row0["success"] else None)
-    if row["success"] or refine <= 0 or not row0["success"]:
-        return row
-    mid = 0.5 * (v0 + v1)
-    half = _step(problem, base, param, v0, row0, mid, max_iter, refine - 1)
-    if not half["success"]:
-        return row
-    return _step(problem, base, param, mid, half, v1, max_iter, refine - 1)
+    rows = continuation(step, vals, anchor=anchor, refine=refine)
+    requested = [r for r in order if r["params"][param] in vals]  # solve order, bisection steps left out
+    out = []
+    for _, row in rows:
+        row.setdefault("warm_from", None)
+        row["step"] = next(i for i, r in enumerate(requested) if r is row)
+        out.append(row)
+    return out
 
 
 def pareto_filter(rows: Sequence[dict], x_key: str, y_key: str, *,
@@ -240,16 +238,18 @@ def pareto_front(problem, eps_param: str, eps_values: Sequence[float], *, f2_key
     if not order:
         raise InputError("pareto_front needs at least one bound")
     base = dict(params or {})
-    rows, prev = [], None
-    for eps in order:
+    rows = []
+
+    def step(eps, prev):
         row = _solve(problem, {**base, eps_param: eps}, start=start, seed=seed, max_iter=max_iter,
                      warm=_warm(prev) if (warm and prev is not None) else None)
         row.update(eps=eps, f1=row["objective"], f2=(row["outputs"] or {}).get(f2_key))
         if row["success"] and row["f2"] is None:
             raise InputError(f"problem outputs have no {f2_key!r}; got {', '.join(row['outputs']) or 'none'}")
         rows.append(row)
-        if row["success"]:
-            prev = row
+        return row
+
+    continuation(step, order, anchor=order[0], refine=0)  # loosest first, each warm from the last success
     front = {id(r) for r in pareto_filter(rows, "objective", f"outputs.{f2_key}",
                                           sense=("min", "min" if sense == "le" else "max"))}
     for r in rows:

@@ -23,16 +23,16 @@ import time
 
 import numpy as np
 
-from flapopt.design.hover import HoverProblem, canonical_harmonic, floquet_collocation, solve_hover
+from flapopt.design.hover import HoverProblem, canonical_harmonic
 from flapopt.errors import check_choice
-from flapopt.ocp.result import SolveResult
+from flapopt.ocp import Solution
 
 
 @dataclasses.dataclass
 class SearchResult:
     """Outcome of :func:`global_search`: the best stable solve and every candidate."""
 
-    best: SolveResult | None
+    best: Solution | None
     candidates: list  # dicts: objective, parameters, floquet, stable, origin
     optima: list  # distinct local optima (dicts)
     sweep: list  # continuation: (ω₁ Hz, objective, floquet, success)
@@ -42,10 +42,10 @@ class SearchResult:
     wall_time_s: float
 
 
-def _record(problem, res, c, origin):
-    mu = floquet_collocation(problem, res, c) if res.success else float("nan")
-    return {"objective": res.objective, "parameters": canonical_harmonic(res.parameters), "floquet": mu,
-            "stable": bool(res.success and mu <= 1.0 + 1e-9), "success": res.success, "origin": origin,
+def _record(res: Solution, origin: str) -> dict:
+    mu = res.floquet_max_abs if res.converged else float("nan")
+    return {"objective": res.objective, "parameters": canonical_harmonic(res.variables), "floquet": mu,
+            "stable": bool(res.converged and res.stable), "success": res.converged, "origin": origin,
             "iterations": res.iterations, "solve_s": res.timings.get("solve_s", float("nan")), "result": res}
 
 
@@ -67,7 +67,7 @@ def distinct_optima(cands: list, rtol: float = 1e-6) -> list:
     return out
 
 
-def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, c=None,
+def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, parameters: dict | None = None,
                   grid_hz: np.ndarray | None = None, strategy: str = "seeded", max_iter: int = 150) -> SearchResult:
     """Find the best stable hover optimum (see module docstring).
 
@@ -89,26 +89,26 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, c=N
     """
     check_choice("strategy", strategy, ("seeded", "random"))
     t_start = time.perf_counter()
-    c = problem.fixed() if c is None else np.asarray(c, float)
+    pars = problem.parameters(**(parameters or {}))
     rng = np.random.default_rng(seed)
     cands, sweep = [], []
-    elastic = problem.n_modes > 0 and "natural_frequency" in problem.p_names
+    elastic = problem.n_modes > 0 and "natural_frequency" in problem.variable_names
     lo, hi = problem.spec.natural_frequency_bounds_hz
     grid = np.geomspace(min(hi, 500.0), max(lo, 20.0), 12) if grid_hz is None else np.asarray(grid_hz, float)
     polish_from = []
     if elastic:
         prev, fails = None, 0
-        w = problem.start(natural_frequency=2 * math.pi * grid[0], c=c)
+        w = problem.start(natural_frequency=2 * math.pi * grid[0], parameters=pars)
         for f1 in grid:
             if fails >= 2:  # the branch has ended (parametric resonance below): stop descending
                 break
-            res = solve_hover(problem, w if prev is None else prev.x, c, natural_frequency=2 * math.pi * f1,
-                              warm=prev, max_iter=max_iter)
-            fails = 0 if res.success else fails + 1
-            mu = floquet_collocation(problem, res, c) if res.success else float("nan")
+            res = problem.solve(w if prev is None else prev, parameters=pars, natural_frequency=2 * math.pi * f1,
+                                warm=prev, max_iter=max_iter)
+            fails = 0 if res.converged else fails + 1
+            mu = res.floquet_max_abs if res.converged else float("nan")
             sweep.append({"natural_frequency_hz": float(f1), "objective": res.objective, "floquet": mu,
-                          "success": res.success, "result": res})
-            if res.success:
+                          "success": res.converged, "result": res})
+            if res.converged:
                 prev = res
         # stable interior local minima of the sweep, best first
         ok = [s for s in sweep if s["success"] and s["floquet"] <= 1.0]
@@ -120,15 +120,15 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, c=N
         polish_from.sort(key=lambda r: r.objective)
     n_done = 0
     for r0 in polish_from[:starts]:
-        res = solve_hover(problem, r0.x, c, max_iter=max_iter)
-        cands.append(_record(problem, res, c, "continuation"))
+        res = problem.solve(r0, parameters=pars, max_iter=max_iter)
+        cands.append(_record(res, "continuation"))
         n_done += 1
     base = [s["result"] for s in sweep if s["success"]]
     while n_done < starts or (not elastic and n_done < max(starts, 1)):
         if strategy == "seeded" and base:
             # kinematics of the continuation at a grid ω₁, perturbed; ω₁ released
             r0 = base[n_done % len(base)]
-            P = dict(r0.parameters)
+            P = dict(r0.variables)
             for k in P:
                 if k == "natural_frequency":
                     P[k] *= math.exp(rng.normal(0.0, 0.15))
@@ -136,8 +136,7 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, c=N
                     P[k] += rng.normal(0.0, 0.15)
                 else:
                     P[k] += math.radians(rng.normal(0.0, 4.0))
-            w0 = r0.x.copy()
-            w0[:len(P)] = np.array([P[k] for k in problem.p_names]) / problem.ocp.p_scale
+            w0 = problem.nlp.guess_with(r0, P, pars)
             origin = "seeded"
         else:
             kin = {"roll_amplitude": math.radians(rng.uniform(30, 85)),
@@ -145,10 +144,10 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, c=N
                    "pitch_phase": rng.uniform(0.8, 2.4), "deviation_amplitude": math.radians(rng.uniform(-8, 8)),
                    "deviation_phase": rng.uniform(0, 2 * math.pi)}
             f1 = float(rng.choice(grid)) if elastic else 100.0
-            w0 = problem.start(natural_frequency=2 * math.pi * f1, c=c, **kin)
+            w0 = problem.start(natural_frequency=2 * math.pi * f1, parameters=pars, **kin)
             origin = "random"
-        res = solve_hover(problem, w0, c, max_iter=max_iter)
-        cands.append(_record(problem, res, c, origin))
+        res = problem.solve(w0, parameters=pars, max_iter=max_iter)
+        cands.append(_record(res, origin))
         n_done += 1
     stable = [x for x in cands if x["stable"]]
     best = min(stable, key=lambda x: x["objective"]) if stable else None

@@ -32,7 +32,7 @@ Boundary conditions: the steady wingbeat at φ₀ with the body at rest at t = 0
 Objective: w_T·T/T_wb + w_τ·τ_max/τ_ref + ρ ∫ Σ (φ̈/ω²)² dt/T_wb (ρ small: it removes the singular
 arcs of the control-affine problem). Minimum time: w_T = 1 and τ_max fixed at the limit; minimum
 peak torque at a given duration: w_τ = 1 and T fixed. Both use one NLP (free-time collocation of
-:mod:`flapopt.ocp.legacy`, with ``grid_offset = 0`` so that t = 0 is the start of the transition).
+:mod:`flapopt.ocp`; t = 0 is the start of the transition).
 """
 
 from __future__ import annotations
@@ -48,10 +48,11 @@ from flapopt.analysis.steering import GAMMA0_SEED, SteeringModel, phase_fraction
 from flapopt.analysis.transients import I_ZZ_BODY_HAWKMOTH, RAD_S_TO_DEG_S
 from flapopt.errors import InputError, check_choice
 from flapopt.model.presets import Insect
-from flapopt.ocp.legacy import OCP, CollocationNLP, CollocationScheme
+from flapopt.ocp import OCP, Solution
 
 KINDS = ("yaw_rate", "phase")
-TAU_REF = 1e-3  # N·m
+TAU_REF = 1e-3  # N·m: torque scale (the seed's quintic peaks at 0.8 mN·m)
+MOMENTUM_REF = 10.0  # rad/s: scale of ℓ (body-rate units; the 800 °/s target is 14 rad/s)
 _IDX = {"moment_aero_x": 3, "moment_inertial_x": 6, "momentum_x": 9, "actuator_torque": 12}
 
 
@@ -105,13 +106,14 @@ class PhaseTransitionProblem:
     spec : TransitionSpec
     insect : Insect (default Table 4.1 hawkmoth)
     intervals, degree : collocation grid (N, d)
+    path_at_ends : bool
+        Torque bound also at t = 0 (default; see :class:`flapopt.ocp.Collocation`).
     """
 
-    C_NAMES = ("phi0", "phif_right", "phif_left", "target_yaw_rate", "w_time", "w_torque")
-    P_NAMES = ("T", "start_phase", "torque_max")
+    STATES = ("phi_right", "phase_rate_right", "phi_left", "phase_rate_left", "momentum")
 
     def __init__(self, spec: TransitionSpec | None = None, insect: Insect | None = None, *,
-                 intervals: int = 40, degree: int = 3, ipopt_options: dict | None = None):
+                 intervals: int = 40, degree: int = 3, ipopt_options: dict | None = None, path_at_ends: bool = True):
         self.spec = spec or TransitionSpec()
         self.model = SteeringModel(insect, eps=self.spec.aero_eps)
         self.insect = self.model.insect
@@ -119,10 +121,9 @@ class PhaseTransitionProblem:
         self.T_wb = 1.0 / self.insect.frequency
         self.rate_bound = self.spec.phase_rate_bound or 0.5 * self.omega
         self._build_functions()
-        self.ocp = self._ocp()
+        self.ocp = self._declare()
         opts = {"ipopt.max_iter": 300, **(ipopt_options or {})}
-        self.nlp = CollocationNLP(self.ocp, intervals, CollocationScheme(degree), grid_offset=0.0,
-                                  ipopt_options=opts)
+        self.nlp = self.ocp.transcribe(intervals, degree, ipopt_options=opts, path_at_ends=path_at_ends)
 
     # -- model ---------------------------------------------------------------------------
     def _wing_angles(self, t, theta_s, phi, dphi, ddphi):
@@ -158,44 +159,59 @@ class PhaseTransitionProblem:
         self.wing_yaw_momentum = ca.Function("wing_yaw_momentum", [t, x, u, p], [net("momentum_x") / ib])
         self.torques = ca.Function("torques", [t, x, u, p], [tau, yaw])
 
-    def _ocp(self) -> OCP:
-        s = self.spec
-        t, x, u, p, c = (ca.SX.sym("t"), ca.SX.sym("x", 5), ca.SX.sym("u", 2), ca.SX.sym("p", 3),
-                         ca.SX.sym("c", len(self.C_NAMES)))
-        args = [t, x, u, p, c]
+    def _declare(self) -> OCP:
+        """The transition problem, top to bottom (see the module docstring)."""
+        s, om, rb = self.spec, self.omega, self.rate_bound
+        ocp = OCP(f"phase transition ({s.kind})")
+        phi0 = ocp.parameter("phi0", value=s.phi0, unit="rad")
+        phif_r = ocp.parameter("phif_right", value=s.phif_right, unit="rad")
+        phif_l = ocp.parameter("phif_left", value=s.phif_left, unit="rad")
+        target = ocp.parameter("target_yaw_rate", value=s.target_yaw_rate, unit="rad/s")
+        w_time = ocp.parameter("w_time", value=1.0, bounds=(0.0, None))
+        w_torque = ocp.parameter("w_torque", value=0.0, bounds=(0.0, None))
+        T = ocp.variable("T", unit="s", bounds=(0.05 * self.T_wb, s.max_wingbeats * self.T_wb), scale=self.T_wb,
+                         guess=self.T_wb)
+        ocp.set_horizon(T)  # free final time
+        theta_s = ocp.variable("start_phase", unit="rad", bounds=(-math.pi, math.pi))
+        tau_max = ocp.variable("torque_max", unit="N·m", bounds=(0.0, None), scale=TAU_REF, guess=TAU_REF)
+        phi_r = ocp.state("phi_right", unit="rad")
+        dphi_r = ocp.state("phase_rate_right", unit="rad/s", bounds=(-rb, rb), scale=om)
+        phi_l = ocp.state("phi_left", unit="rad")
+        dphi_l = ocp.state("phase_rate_left", unit="rad/s", bounds=(-rb, rb), scale=om)
+        ell = ocp.state("momentum", unit="rad/s", scale=MOMENTUM_REF)  # ℓ = (I_B ω_B + H_wings,yaw)/I_B
+        u = ocp.control("phase_acceleration", 2, unit="rad/s²", scale=om**2)
+        x = ca.vertcat(phi_r, dphi_r, phi_l, dphi_l, ell)
+        p = ca.vertcat(T, theta_s, tau_max)
+        t = ocp.t
+        for state, rate in zip((phi_r, dphi_r, phi_l, dphi_l, ell), ca.vertsplit(self.rhs_momentum(t, x, u, p)),
+                               strict=True):
+            ocp.set_der(state, rate)
         tau, _ = self.torques(t, x, u, p)
-        dyn = ca.Function("dyn", args, [self.rhs_momentum(t, x, u, p)])
-        reg = ca.sumsqr(u / self.omega**2) / self.T_wb
-        integ = ca.Function("integ", args, [reg])
-        path = ca.Function("path", args, [ca.vertcat(tau - p[2], tau + p[2]) / TAU_REF])
-        I, T = ca.SX.sym("I", 1), ca.SX.sym("T")
-        obj = ca.Function("obj", [I, p, c, T], [c[4] * T / self.T_wb + c[5] * p[2] / TAU_REF + s.regularisation * I[0]])
-        cons = ca.Function("cons", [I, p, c, T], [ca.SX(0, 1)])
-        x0, xT = ca.SX.sym("x0", 5), ca.SX.sym("xT", 5)
-        u0 = ca.DM.zeros(2)  # H does not depend on the accelerations
-        w_b0 = x0[4] - self.wing_yaw_momentum(0.0, x0, u0, p)  # body yaw rate ω_B = ℓ − H_wings/I_B
-        w_bT = xT[4] - self.wing_yaw_momentum(p[0], xT, u0, p)
-        self._yaw_rate_of_state = ca.Function("yaw_rate", [t, x, p], [x[4] - self.wing_yaw_momentum(t, x, u0, p)])
-        start = [x0[0] - c[0], x0[1], x0[2] - c[0], x0[3], w_b0, xT[1], xT[3]]
+        ocp.output("actuator_torque", tau, unit="N·m")
+        yaw_rate = ell - self.wing_yaw_momentum(t, x, ca.DM.zeros(2), p)  # ω_B = ℓ − H_wings/I_B
+        ocp.output("yaw_rate", yaw_rate, unit="rad/s")
+        ocp.subject_to((tau - tau_max) / TAU_REF <= 0, name="torque <= torque_max")
+        ocp.subject_to((tau + tau_max) / TAU_REF >= 0, name="torque >= -torque_max")
+        # the steady wingbeat at φ₀ with the body at rest at t = 0, and a steady wingbeat at t = T
+        at0, atf = ocp.at_t0, ocp.at_tf
+        ocp.subject_to(at0(phi_r) == phi0, name="phi_right(0)")
+        ocp.subject_to(at0(dphi_r) == 0, name="phase_rate_right(0)")
+        ocp.subject_to(at0(phi_l) == phi0, name="phi_left(0)")
+        ocp.subject_to(at0(dphi_l) == 0, name="phase_rate_left(0)")
+        ocp.subject_to(at0(yaw_rate) == 0, name="body at rest")
+        ocp.subject_to(atf(dphi_r) == 0, name="phase_rate_right(T)")
+        ocp.subject_to(atf(dphi_l) == 0, name="phase_rate_left(T)")
         if s.kind == "yaw_rate":
-            end = [xT[0] - xT[2], w_bT - c[3]]
+            ocp.subject_to(atf(phi_r) - atf(phi_l) == 0, name="symmetric wingbeat after T")
+            ocp.subject_to(atf(yaw_rate) - target == 0, name="yaw rate reached")
         else:
-            end = [xT[0] - c[1], xT[2] - c[2]]
-        bnd = ca.vertcat(*start, *end)
-        boundary = ca.Function("bnd", [x0, xT, p, c], [bnd])
-        period = ca.Function("period", [p, c], [p[0]])
-        inf = np.inf
-        rb = self.rate_bound
-        return OCP(
-            nx=5, nu=2, dynamics=dyn, integrands=integ, objective=obj, constraints=cons, period=period,
-            p_names=self.P_NAMES, c_names=self.C_NAMES, lbh=np.zeros(0), ubh=np.zeros(0),
-            lbp=np.array([0.05 * self.T_wb, -math.pi, 0.0]), ubp=np.array([s.max_wingbeats * self.T_wb, math.pi, inf]),
-            x_scale=np.array([1.0, self.omega, 1.0, self.omega, 10.0]), u_scale=np.full(2, self.omega**2),
-            p_scale=np.array([self.T_wb, 1.0, TAU_REF]),
-            path=path, lbg=np.array([-inf, -inf, 0.0, 0.0]), ubg=np.array([0.0, 0.0, inf, inf]),
-            boundary=boundary, lbb=np.zeros(9), ubb=np.zeros(9),
-            lbx=np.array([-inf, -rb, -inf, -rb, -inf]), ubx=np.array([inf, rb, inf, rb, inf]),
-        )
+            ocp.subject_to(atf(phi_r) - phif_r == 0, name="phi_right(T)")
+            ocp.subject_to(atf(phi_l) - phif_l == 0, name="phi_left(T)")
+        effort = ocp.integral(ca.sumsqr(u / om**2) / self.T_wb, name="effort")
+        ocp.minimize(w_time * T / self.T_wb + w_torque * tau_max / TAU_REF + s.regularisation * effort)
+        self._yaw_rate_of_state = ca.Function("yaw_rate", [t, x, p],
+                                              [x[4] - self.wing_yaw_momentum(t, x, ca.DM.zeros(2), p)])
+        return ocp
 
     # -- the seed's quintic, as a point of the same problem ---------------------------------
     def quintic_profile(self, duration: float, kind: str | None = None):
@@ -244,99 +260,76 @@ class PhaseTransitionProblem:
                 "peak_torque": float(np.abs(tau).max()), "final_yaw_rate": float(wB[-1])}
 
     # -- solving -------------------------------------------------------------------------
-    def fixed(self, w_time: float = 1.0, w_torque: float = 0.0) -> np.ndarray:
-        s = self.spec
-        return np.array([s.phi0, s.phif_right, s.phif_left, s.target_yaw_rate, w_time, w_torque])
-
-    def initial_guess(self, duration: float, torque_max: float, start_phase: float = 0.0) -> np.ndarray:
+    def initial_guess(self, duration: float, torque_max: float, start_phase: float = 0.0) -> dict:
         """Start from the quintic (kind b) or a quintic out-and-back (kind a) of the given duration."""
         prof, _ = self.quintic_profile(duration)
         ev = self.evaluate_profile(prof, duration, start_phase)
 
-        def xg(t):
+        def momentum(t):
             P = prof(t)
             x = np.stack([P[:, 0], P[:, 1], P[:, 3], P[:, 4], np.zeros(t.size)], axis=1)
             h = np.asarray(self.wing_yaw_momentum.map(t.size)(t[None, :], x.T, np.zeros((2, t.size)),
                                                                np.array([duration, start_phase, 0.0]))).ravel()
-            x[:, 4] = np.interp(t, ev["t"], ev["yaw_rate"]) + h
-            return x
+            return np.interp(t, ev["t"], ev["yaw_rate"]) + h
 
-        ug = lambda t: prof(t)[:, [2, 5]]  # noqa: E731
-        return self.nlp.initial_guess([duration, start_phase, torque_max], xg, ug, c=self.fixed())
+        return {"T": duration, "start_phase": start_phase, "torque_max": torque_max,
+                "phi_right": lambda t: prof(t)[:, 0], "phase_rate_right": lambda t: prof(t)[:, 1],
+                "phi_left": lambda t: prof(t)[:, 3], "phase_rate_left": lambda t: prof(t)[:, 4],
+                "momentum": momentum, "phase_acceleration": lambda t: prof(t)[:, [2, 5]]}
 
     def solve(self, *, torque_limit: float | None = None, duration: float | None = None,
-              guess_duration: float | None = None, w0: np.ndarray | None = None,
-              start_phase: float = 0.0) -> dict:
+              guess_duration: float | None = None, start=None, start_phase: float = 0.0) -> dict:
         """Minimum time under ``torque_limit`` (N·m), or minimum peak torque for a fixed ``duration`` (s).
 
         Exactly one of ``torque_limit`` and ``duration`` is given.
 
         Returns
         -------
-        dict: ``result`` (SolveResult), ``solution`` (unpacked), ``T``, ``torque_max``, ``start_phase``,
+        dict: ``result`` (Solution), ``solution`` (trajectories), ``T``, ``torque_max``, ``start_phase``,
         ``final_yaw_rate`` (rad/s), ``peak_torque`` (N·m, at the nodes), ``node_torque`` (K, 2).
         """
         if (torque_limit is None) == (duration is None):
             raise InputError("give exactly one of torque_limit (minimum time) or duration (minimum torque)")
-        o = self.ocp
-        lbp, ubp = o.lbp.copy(), o.ubp.copy()
-        if not self.spec.free_start:
-            lbp[1] = ubp[1] = start_phase
+        fix = {} if self.spec.free_start else {"start_phase": start_phase}
         if torque_limit is not None:
-            if not torque_limit > 0:
-                raise InputError(f"torque_limit must be > 0 N·m, got {torque_limit!r}")
-            lbp[2] = ubp[2] = torque_limit
-            c = self.fixed(1.0, 0.0)
+            if not (isinstance(torque_limit, int | float) and math.isfinite(torque_limit) and torque_limit > 0):
+                raise InputError(f"torque_limit must be finite and > 0 N·m, got {torque_limit!r}")
+            fix["torque_max"] = torque_limit
+            weights = {"w_time": 1.0, "w_torque": 0.0}
             tg = guess_duration or (self.T_wb if self.spec.kind == "phase" else 2.0 * self.T_wb)
             tau_g = torque_limit
         else:
-            lbp[0] = ubp[0] = duration
-            c = self.fixed(0.0, 1.0)
+            lo, hi = (float(b) for b in (self.ocp.declared("T").lower[0], self.ocp.declared("T").upper[0]))
+            if not (isinstance(duration, int | float) and math.isfinite(duration) and lo <= duration <= hi):
+                raise InputError(f"duration must lie in [{lo:g}, {hi:g}] s, got {duration!r}")
+            fix["T"] = duration
+            weights = {"w_time": 0.0, "w_torque": 1.0}
             tg = duration
             tau_g = 2e-3
-        if w0 is None:
-            w0 = self.initial_guess(tg, tau_g, start_phase)
-            w0[2] = tau_g / TAU_REF
-        res = self.nlp.solve(w0, c, lbp=lbp, ubp=ubp)
-        return self._package(res, c)
+        if start is None:
+            start = self.initial_guess(tg, tau_g, start_phase)
+        sol = self.nlp.solve(guess=start, fix=fix, parameters=weights)
+        return self._package(sol)
 
-    def _package(self, res, c) -> dict:
-        sol = self.nlp.unpack(res.x, c)
-        T, theta_s, tmax = (float(v) for v in sol["p"])
-        tau, _ = self.torques.map(sol["t"].size)(sol["t"][None, :], sol["x"].T, sol["u"].T, sol["p"])
-        tau = np.asarray(tau).T
-        # ℓ -> body yaw rate ω_B at the nodes and the interval starts
-        sol["yaw_rate"] = np.asarray(self._yaw_rate_of_state.map(sol["t"].size)(
-            sol["t"][None, :], sol["x"].T, sol["p"])).ravel()
-        ts = sol["t_start"][:sol["x_start"].shape[0]]
-        sol["yaw_rate_start"] = np.asarray(self._yaw_rate_of_state.map(ts.size)(
-            ts[None, :], sol["x_start"].T, sol["p"])).ravel()
-        return {"result": res, "solution": sol, "T": T, "start_phase": theta_s, "torque_max": tmax,
-                "final_yaw_rate": float(sol["yaw_rate_start"][-1]), "peak_torque": float(np.abs(tau).max()),
-                "node_torque": tau, "success": res.success}
+    def _package(self, sol: Solution) -> dict:
+        out = {"result": sol, "success": sol.success}
+        if not sol.converged and (sol.w is None or not np.all(np.isfinite(sol.w))):
+            return {**out, "solution": None, "T": float("nan"), "start_phase": float("nan"),
+                    "torque_max": float("nan"), "final_yaw_rate": float("nan"), "peak_torque": float("nan"),
+                    "node_torque": np.zeros((0, 2))}
+        t, _ = sol.sample("phi_right")
+        x = np.stack([sol.sample(n)[1] for n in self.STATES], axis=1)
+        ts, _ = sol.sample("phi_right", "intervals")
+        xs = np.stack([sol.sample(n, "intervals")[1] for n in self.STATES], axis=1)
+        _, tau = sol.sample("actuator_torque")
+        _, u = sol.sample("phase_acceleration")
+        trajectories = {"t": t, "x": x, "u": u, "t_start": ts, "x_start": xs, "T": sol.T,
+                        "yaw_rate": sol.sample("yaw_rate")[1], "yaw_rate_start": sol.sample("yaw_rate", "intervals")[1]}
+        return {**out, "solution": trajectories, "T": sol.T, "start_phase": sol.variables["start_phase"],
+                "torque_max": sol.variables["torque_max"], "final_yaw_rate": float(sol.value(self.ocp.at_tf(
+                    self.ocp.outputs["yaw_rate"][0]))), "peak_torque": float(np.abs(tau).max()), "node_torque": tau}
 
     # -- verification ----------------------------------------------------------------------
-    def control_function(self, sol: dict):
-        """u(t, k) (2,) on interval k from its node controls: degree-(d−1) Lagrange interpolation.
-
-        With Radau collocation this is exactly the derivative of the collocated φ̇ polynomial.
-        """
-        N, d = self.nlp.N, self.nlp.scheme.degree
-        tau = self.nlp.scheme.nodes[1:]
-        h = sol["T"] / N
-        U = sol["u"].reshape(N, d, 2)
-
-        def u_of_t(t, k):
-            s = t / h - k
-            L = np.ones(d)
-            for r in range(d):
-                for q in range(d):
-                    if q != r:
-                        L[r] *= (s - tau[q]) / (tau[r] - tau[q])
-            return L @ U[k]
-
-        return u_of_t, h
-
     def resimulate(self, out: dict, rtol: float = 1e-10, atol: float = 1e-10) -> dict:
         """Integrate the ODE with the optimal control by scipy's DOP853, interval by interval.
 
@@ -349,15 +342,18 @@ class PhaseTransitionProblem:
         Returns ``t`` (N+1,) and ``x`` (N+1, 5) = (φ_R, φ̇_R, φ_L, φ̇_L, ω_B) at the interval ends and
         ``final_yaw_rate`` (rad/s).
         """
-        sol = out["solution"]
-        u_of_t, h = self.control_function(sol)
-        p = sol["p"]
-        xs = np.array([1.0, self.omega, 1.0, self.omega, 10.0])
-        z = np.r_[sol["x_start"][0, :4], sol["yaw_rate_start"][0]] / xs
+        res, traj = out["result"], out["solution"]
+        p = np.array([res.variables["T"], res.variables["start_phase"], res.variables["torque_max"]])
+        h = res.T / self.nlp.N
+        xs = np.array([1.0, self.omega, 1.0, self.omega, MOMENTUM_REF])
+        z = np.r_[traj["x_start"][0, :4], traj["yaw_rate_start"][0]] / xs
         ts, zs = [0.0], [z * xs]
-        for k in range(self.nlp.N):
-            def f(t, zz, k=k):
-                return np.asarray(self.rhs(t, zz * xs, u_of_t(t, k), p)).ravel() / xs
+        sch, N, d = self.nlp.scheme, self.nlp.N, self.nlp.scheme.degree
+        U = res.sample("phase_acceleration")[1][1:1 + N * d].reshape(N, d, 2)  # node controls per interval
+        for k in range(N):
+            def f(t, zz, k=k):  # the degree-(d−1) control polynomial of interval k
+                u = sch.control_basis(t / h - k)[0] @ U[k]
+                return np.asarray(self.rhs(t, zz * xs, u, p)).ravel() / xs
 
             r = solve_ivp(f, (k * h, (k + 1) * h), z, method="DOP853", rtol=rtol, atol=atol)
             if not r.success:
@@ -378,4 +374,5 @@ def summarise(problem: PhaseTransitionProblem, out: dict) -> dict:
             "peak_deviation_torque_Nm": out["peak_torque"], "torque_bound_Nm": out["torque_max"],
             "start_phase_rad": out["start_phase"], "iterations": r.iterations,
             "solve_time_s": r.timings.get("solve_s"), "build_time_s": r.timings.get("build_s"),
-            "max_constraint_violation": r.outputs.get("max_constraint_violation")}
+            "max_constraint_violation": r.max_constraint_violation, "active_bounds":
+                [f"{a['name']} ({a['side']})" for a in r.active_bounds], "reasons": r.reasons}

@@ -10,15 +10,13 @@ import numpy as np
 
 from flapopt.analysis.wingbeat import evaluate_wingbeat
 from flapopt.design.hover import HoverProblem
-from flapopt.model.constants import G
 
 
-def optimum_wingbeat(problem: HoverProblem, result, c, n_times: int = 1000):
+def optimum_wingbeat(problem: HoverProblem, sol, n_times: int = 1000):
     """(elastic, rigid) :class:`~flapopt.analysis.wingbeat.Wingbeat` at an optimum's kinematics."""
-    P = result.parameters
-    kin = problem.kinematics_of(P, float(c[1]))
-    wing = problem.wing_at(P, c)
-    kw = {"body_mass": float(c[0]) / G, "n_times": n_times, "added_mass": problem.spec.added_mass,
+    kin = problem.kinematics_of(sol)
+    wing = problem.wing_at(sol)
+    kw = {"body_mass": sol.parameters["body_mass"], "n_times": n_times, "added_mass": problem.spec.added_mass,
           "with_rigid_reference": False}
     el = evaluate_wingbeat(wing, kin, problem.insect.coefficients, **kw)
     rg = evaluate_wingbeat(wing.rigid(), kin, problem.insect.coefficients, **kw)

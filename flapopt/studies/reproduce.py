@@ -383,11 +383,10 @@ def study_hover(ctx: Context) -> list[Row]:
 
     hp = HoverProblem(spec=HoverSpec(), intervals=20 if ctx.fast else 40, degree=3,
                       ipopt_options={"ipopt.max_iter": 150})
-    c = hp.fixed()
-    search = global_search(hp, starts=2 if ctx.fast else 6, seed=0, c=c)
+    search = global_search(hp, starts=2 if ctx.fast else 6, seed=0)
     if search.best is None:
         return [Row("hover", "Table 5.2 optimum", "found", "no stable optimum", "differs")]
-    s = summarise(hp, search.best, c, n_times=400 if ctx.fast else 1000)
+    s = summarise(hp, search.best, n_times=400 if ctx.fast else 1000)
     S = "hover"
     return [
         Row(S, "Table 5.2 α₀", 59.5, s["roll_amplitude_deg"], "agrees", "", "deg"),

@@ -1,0 +1,277 @@
+"""The problem layer: declaration by name, solutions by name, solve many, warm starts, continuation."""
+
+import json
+import math
+import shutil
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from flapopt.errors import InputError
+from flapopt.ocp import OCP, Solution, continuation, epsilon_constraint, sweep
+
+
+def oscillator(zeta=0.05, amplitude=0.5):
+    ocp = OCP("oscillator")
+    A = ocp.parameter("amplitude", value=amplitude, unit="m", bounds=(0.0, 10.0))
+    ocp.set_horizon(2 * math.pi)
+    k = ocp.variable("k", bounds=(0.1, 10.0), guess=2.0)
+    x, v = ocp.state("x", unit="m"), ocp.state("v", unit="m/s")
+    u = ocp.control("u", unit="N")
+    ocp.set_der(x, v)
+    ocp.set_der(v, u - 2 * zeta * v - k * x)
+    ocp.subject_to(ocp.integral(x * ca.sin(ocp.t), name="first_harmonic") == math.pi * A)
+    ocp.minimize(ocp.integral(u**2, name="effort"))
+    ocp.output("energy", 0.5 * v**2 + 0.5 * k * x**2, unit="J")
+    ocp.periodic()
+    return ocp
+
+
+@pytest.fixture(scope="module")
+def osc():
+    nlp = oscillator().transcribe(intervals=30)
+    return nlp, nlp.solve()
+
+
+def test_values_samples_and_integrals_by_name(osc):
+    nlp, sol = osc
+    assert sol.success and sol.converged and sol.stable and sol.status == "Solve_Succeeded"
+    assert sol.value("k") == pytest.approx(1.0, rel=1e-5) and sol.variables == {"k": sol.value("k")}
+    assert sol.parameters == {"amplitude": 0.5} and sol.value("T") == pytest.approx(2 * math.pi)
+    assert sol.integral("first_harmonic") == pytest.approx(math.pi * 0.5, rel=1e-9)
+    assert sol.value("effort") == sol.integrals["effort"] == pytest.approx(sol.objective, rel=1e-12)
+    t, x = sol.sample("x")
+    np.testing.assert_allclose(x, 0.5 * np.sin(t), atol=1e-4)  # x = A sin t at resonance
+    t2, x2 = sol.sample("x", np.linspace(0, 4 * math.pi, 50))  # periodic: wrapped
+    np.testing.assert_allclose(x2, 0.5 * np.sin(t2), atol=1e-4)
+    _, u = sol.sample("u")
+    np.testing.assert_allclose(u, 2 * 0.05 * 0.5 * np.cos(t), atol=1e-4)
+    # any expression, and the control at t₀
+    o = nlp.ocp
+    _, e = sol.sample("energy")
+    _, e2 = sol.sample(0.5 * o.declared("v").symbol ** 2 + 0.5 * o.declared("k").symbol * o.declared("x").symbol ** 2)
+    np.testing.assert_allclose(e, e2, rtol=1e-12)
+    assert sol.value(o.at_t0(o.declared("u").symbol)) == pytest.approx(u[0], rel=1e-9)
+    assert sol.integral(o.declared("u").symbol ** 2) == pytest.approx(sol.objective, rel=1e-12)
+    with pytest.raises(InputError, match="trajectory"):
+        sol.value("x")
+    with pytest.raises(InputError, match="point expression"):
+        sol.value(o.declared("x").symbol)
+
+
+def test_json_round_trip_detached_and_reattached(osc):
+    nlp, sol = osc
+    text = sol.to_json()
+    d = json.loads(text)
+    assert d["success"] and d["stable"] and d["variables"]["k"] == sol.value("k")
+    assert d["floquet_max_abs"] == pytest.approx(math.exp(-2 * math.pi * 0.05), rel=1e-6)
+    loose = Solution.from_dict(d)
+    assert loose.value("k") == sol.value("k") and loose.success and loose.stable
+    t, x = loose.sample("x")
+    np.testing.assert_allclose(x, sol.sample("x")[1])
+    with pytest.raises(InputError):
+        loose.sample("x", np.array([0.1]))
+    again = Solution.from_dict(d, nlp)
+    np.testing.assert_allclose(again.sample("x", np.array([0.3]))[1], sol.sample("x", np.array([0.3]))[1])
+    warm = nlp.solve(warm=again)
+    assert warm.converged and warm.iterations <= 3
+
+
+def test_warm_start_reproduces_the_cold_optimum_in_at_most_3_iterations(osc):
+    nlp, sol = osc
+    again = nlp.solve(warm=sol)
+    assert again.converged and again.iterations <= 3
+    assert again.objective == pytest.approx(sol.objective, rel=1e-8)
+
+
+def test_parameters_are_set_per_solve_without_rebuilding_and_range_checked(osc):
+    nlp, sol = osc
+    b = nlp.solve(parameters={"amplitude": 1.0}, warm=sol)
+    assert b.success and b.objective == pytest.approx(4 * sol.objective, rel=1e-6)  # J ∝ A²
+    with pytest.raises(InputError, match="amplitude.*outside its allowed range"):
+        nlp.solve(parameters={"amplitude": 20.0})
+    with pytest.raises(InputError, match="unknown parameter"):
+        nlp.solve(parameters={"mass": 1.0})
+    with pytest.raises(InputError, match="finite"):
+        nlp.solve(parameters={"amplitude": float("nan")})
+
+
+def test_fix_bounds_active_bounds_and_warnings(osc):
+    nlp, sol = osc
+    off = nlp.solve(fix={"k": 2.0}, warm=sol)
+    assert off.success and off.value("k") == 2.0 and off.objective > sol.objective
+    assert off.active_bounds == []  # a fixed variable is a setting, not a finding
+    capped = nlp.solve(bounds={"k": (0.1, 0.8)}, warm=sol)
+    # Ipopt relaxes bounds by 1e-8 relative (bound_relax_factor): on the bound means within that
+    assert capped.success and capped.value("k") == pytest.approx(0.8, rel=2e-8)
+    assert [(a["name"], a["side"]) for a in capped.active_bounds] == [("k", "upper")]
+    assert any("active bounds" in w for w in capped.warnings)
+    with pytest.raises(InputError, match="fix= takes static variables"):
+        nlp.solve(fix={"x": 1.0})
+    with pytest.raises(InputError, match="fixed parameter"):
+        nlp.solve(bounds={"amplitude": (0, 1)})
+
+
+def test_unstable_orbit_is_not_a_success():
+    # negative damping: the periodic orbit exists (forced) but no simulation would settle on it
+    nlp = oscillator(zeta=-0.05).transcribe(intervals=30)
+    sol = nlp.solve()
+    assert sol.converged and not sol.stable and not sol.success
+    assert sol.floquet_max_abs == pytest.approx(math.exp(2 * math.pi * 0.05), rel=1e-5)
+    assert any("unstable" in r for r in sol.reasons)
+
+
+def test_failed_solve_is_a_solution_with_a_status():
+    ocp = OCP("infeasible")
+    ocp.set_horizon(1.0)
+    x = ocp.state("x", start=0.0, end=10.0)
+    u = ocp.control("u", bounds=(-1, 1))
+    ocp.set_der(x, u)
+    sol = ocp.transcribe(intervals=5, ipopt_options={"ipopt.max_iter": 50}).solve()
+    assert not sol.converged and not sol.success and sol.status != "Solve_Succeeded"
+    assert sol.reasons and sol.reasons[0].startswith("solver:")
+    json.loads(sol.to_json())  # still serialisable
+
+
+def test_feasibility_problem_and_constant_objective():
+    ocp = OCP("feasibility")
+    ocp.set_horizon(2.0)
+    x = ocp.state("x", start=1.0)
+    ocp.set_der(x, -x)
+    sol = ocp.transcribe(intervals=10).solve()
+    assert sol.success and sol.objective == 0.0
+    t, xs = sol.sample("x")
+    err_nodes = np.abs(xs / np.exp(-t) - 1).max()
+    t, xs = sol.sample("x", "intervals")
+    err_ends = np.abs(xs / np.exp(-t) - 1).max()
+    # Radau IIA: stage order d = 3 inside the intervals, superconvergent order 2d − 1 = 5 at their ends
+    assert err_nodes < 1e-5 and err_ends < 2e-7 and err_ends < err_nodes / 10
+    ocp.minimize(3.0)
+    assert ocp.transcribe(intervals=10).solve().objective == 3.0
+
+
+def test_path_constraints_hold_at_t0_too():
+    # u ≤ 1 as a path constraint; the unconstrained optimum u = 1.5 − 50 t exceeds it only on [0, 0.01),
+    # before the first collocation point (t = 0.019 at N = 8, d = 3)
+    ocp = OCP("path at t0")
+    ocp.set_horizon(1.0)
+    x = ocp.state("x", start=0.0)
+    u = ocp.control("u")
+    ocp.set_der(x, u)
+    ocp.subject_to(u <= 1.0, name="u <= 1")
+    ocp.minimize(0.5 * ocp.integral((u - (1.5 - 50 * ocp.t)) ** 2))
+    sol = ocp.transcribe(intervals=8, degree=3).solve()
+    t, uu = sol.sample("u")
+    assert t[0] == 0.0 and uu[0] <= 1.0 + 1e-7
+    assert any(a["name"] == "u <= 1 at t0" for a in sol.active_bounds)
+    old = ocp.transcribe(intervals=8, degree=3, path_at_ends=False).solve()
+    assert old.sample("u")[1][0] == pytest.approx(1.5, rel=1e-6)  # only the collocation points constrained
+
+
+def test_declaration_errors_name_what_is_wrong():
+    ocp = OCP("bad")
+    x = ocp.state("x")
+    with pytest.raises(InputError, match="already declared"):
+        ocp.state("x")
+    with pytest.raises(InputError, match="identifier"):
+        ocp.variable("1x")
+    with pytest.raises(InputError, match="lower <= upper"):
+        ocp.variable("p", bounds=(1, 0))
+    with pytest.raises(InputError, match="scale"):
+        ocp.variable("q", scale=0.0)
+    with pytest.raises(InputError, match="default value"):
+        ocp.parameter("c", value=None)
+    with pytest.raises(InputError, match="outside its allowed range"):
+        ocp.parameter("m", value=-1.0, bounds=(0, None))
+    with pytest.raises(InputError, match="comparison"):
+        ocp.subject_to(x + 1)
+    with pytest.raises(InputError, match="at no particular time"):
+        ocp.minimize(x**2)
+    with pytest.raises(InputError, match="no derivative"):
+        ocp.transcribe(intervals=4)
+    ocp.set_der(x, -x)
+    with pytest.raises(InputError, match="no horizon"):
+        ocp.transcribe(intervals=4)
+    ocp.set_horizon(1.0)
+    with pytest.raises(InputError, match="grid_offset is for periodic"):
+        ocp.transcribe(intervals=4, grid_offset=0.3)
+    with pytest.raises(InputError, match="intervals"):
+        ocp.transcribe(intervals=0)
+    with pytest.raises(InputError, match="horizon T must be finite"):
+        ocp.set_horizon(-1.0)
+
+
+def test_continuation_follows_a_branch_and_refines_failed_steps():
+    calls = []
+
+    def step(v, warm):
+        calls.append((v, None if warm is None else warm["v"]))
+        ok = warm is None or abs(v - warm["v"]) <= 1.0  # steps longer than 1 fail
+        return {"v": v, "success": ok}
+
+    rows = continuation(step, [0, 1, 2, 4, -1], anchor=1, refine=2)
+    assert [v for v, _ in rows] == [-1, 0, 1, 2, 4]
+    assert all(r["success"] for _, r in rows)
+    assert (4.0, 3.0) in calls  # 2 → 4 failed, bisected through 3
+
+
+def test_sweep_and_epsilon_constraint_on_the_layer(osc):
+    nlp, sol = osc
+    sols = sweep(nlp, "k", [0.9, 1.0, 1.1, 1.2], start=sol)
+    assert [s.sweep_value for s in sols] == [0.9, 1.0, 1.1, 1.2]
+    objs = [s.objective for s in sols]
+    assert objs[1] < objs[0] and objs[1] < objs[2] < objs[3]
+    front = epsilon_constraint(nlp, "k", [1.5, 0.9, 0.7], start=sol, sense="upper")
+    assert [s.sweep_value for s in front] == [1.5, 0.9, 0.7]
+    assert front[0].objective == pytest.approx(sol.objective, rel=1e-8)
+    assert front[1].objective < front[2].objective
+    assert front[2].value("k") == pytest.approx(0.7, rel=2e-8)
+    amps = sweep(nlp, "amplitude", [0.25, 0.5, 1.0], start=sol)
+    for s in amps:  # J ∝ A²
+        assert s.objective == pytest.approx(sol.objective * (s.sweep_value / 0.5) ** 2, rel=1e-6)
+
+
+def test_guess_from_a_solution_on_another_grid(osc):
+    nlp, sol = osc
+    fine = oscillator().transcribe(intervals=60)
+    a = fine.solve(guess=sol)  # sampled by name onto the finer grid
+    assert a.success and a.objective == pytest.approx(fine.solve().objective, rel=1e-8)
+
+
+def test_compiled_nlp_gives_the_same_solution(tmp_path, monkeypatch):
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
+    ocp = OCP("double integrator")
+    T = ocp.free_time(guess=3.0, bounds=(0.1, 10.0))
+    x, v = ocp.state("x", start=0.0, end=1.0), ocp.state("v", start=0.0, end=0.0)
+    u = ocp.control("u", bounds=(-1.0, 1.0))
+    ocp.set_der(x, v)
+    ocp.set_der(v, u)
+    ocp.minimize(T + 1e-6 * ocp.integral(u**2))
+    plain, comp = ocp.transcribe(intervals=10), ocp.transcribe(intervals=10, compiled=True)
+    assert len(list(tmp_path.glob("nlp_*.so"))) == 1
+    a, b = plain.solve(), comp.solve()
+    assert a.success and b.success and b.value("T") == pytest.approx(a.value("T"), rel=1e-10)
+    again = ocp.transcribe(intervals=10, compiled=True)
+    assert again._library == comp._library and len(list(tmp_path.glob("nlp_*.so"))) == 1
+
+
+def test_every_jacobian_and_hessian_row_and_column_stays_local_to_an_interval():
+    # the structure behind the linear build: no row or column of jac_g or hess_l grows with N
+    # (a shared static is a dense column, a summed integral constraint a dense row)
+    def widest(N):
+        nlp = oscillator().transcribe(intervals=N)
+        f = ca.Function("g", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]]).expand()
+        Jg = f.sparsity_jac(0, 0)
+        rows = np.bincount(Jg.row(), minlength=Jg.size1()).max()
+        cols = np.diff(np.asarray(Jg.colind())).max()
+        lag = ca.Function("L", [nlp._nlp["x"], nlp._nlp["p"]],
+                          [nlp._nlp["f"] + ca.dot(ca.MX.ones(nlp.ng), nlp._nlp["g"])]).expand()
+        w = ca.SX.sym("w", nlp.nw)
+        H = ca.hessian(lag(w, ca.SX.sym("c", nlp.nc)), w)[0].sparsity()
+        hcols = np.diff(np.asarray(H.colind())).max()
+        return rows, cols, hcols
+
+    assert widest(10) == widest(40)
