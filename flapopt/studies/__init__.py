@@ -18,4 +18,6 @@ figures
     The PNG figures of the studies.
 reproduce
     The registry of studies behind ``flapopt reproduce`` and the REPRODUCTION.md writer.
+verdicts
+    The rows of the report and their verdicts: tolerances, computed claims, the expected table.
 """

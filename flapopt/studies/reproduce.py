@@ -5,9 +5,11 @@ figures into ``ctx.out``. :func:`run_studies` runs a selection (with a progress 
 failing or unavailable study (the row says so, the others still run) and :func:`write_report`
 writes ``REPRODUCTION.md`` (one table) and ``reproduction.json``.
 
-A row carries the seed's value (a number, or the claim in words), flapopt's value, the
-difference (computed for numbers: flapopt − seed and relative) and the explanation where they
-differ. ``status`` is ``agrees``, ``differs``, ``info`` (no seed number to compare) or ``slip``.
+A row (:class:`flapopt.studies.verdicts.Row`) carries the seed's value (a number, or the claim in
+words), flapopt's value, the difference (flapopt − seed, absolute and relative, for numbers) and
+the check that decides its verdict: a tolerance for a seed number, a computed predicate with its
+threshold for a qualitative claim, none (``info``) when the seed gives nothing to compare. No
+verdict is typed in; the expected ones are the table in ``docs/reproduction.md``.
 """
 
 from __future__ import annotations
@@ -21,47 +23,22 @@ from collections.abc import Callable
 
 import numpy as np
 
+from flapopt.studies.verdicts import (
+    Claim,
+    Row,
+    Tol,
+    above,
+    all_of,
+    below,
+    between,
+    cell,
+    fmt,
+    ordered,
+    plain,
+    quantity_label,
+)
 
-@dataclasses.dataclass
-class Row:
-    """One seed claim: ``seed`` and ``flapopt`` are numbers or short texts."""
-
-    study: str
-    quantity: str
-    seed: object
-    flapopt: object
-    status: str = "agrees"
-    explanation: str = ""
-    unit: str = ""
-
-    @property
-    def difference(self) -> str:
-        if isinstance(self.seed, int | float) and isinstance(self.flapopt, int | float) \
-                and not isinstance(self.seed, bool) and math.isfinite(self.flapopt):
-            d = self.flapopt - self.seed
-            rel = f" ({100 * d / self.seed:+.1f} %)" if self.seed != 0 else ""
-            return f"{d:+.4g}{rel}"
-        return "—"
-
-    def to_dict(self) -> dict:
-        return {"study": self.study, "quantity": self.quantity, "unit": self.unit, "seed": _plain(self.seed),
-                "flapopt": _plain(self.flapopt), "difference": self.difference, "status": self.status,
-                "explanation": self.explanation}
-
-
-def _plain(v):
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
-def _fmt(v) -> str:
-    if isinstance(v, bool):
-        return str(v)
-    if isinstance(v, int | float | np.generic):
-        v = float(v)
-        return f"{v:.4g}" if math.isfinite(v) else "n/a"
-    return str(v)
+__all__ = ["STUDIES", "Context", "Row", "StudyResult", "run_studies", "table", "write_report"]
 
 
 @dataclasses.dataclass
@@ -83,7 +60,7 @@ def _dump(path: pathlib.Path, obj) -> None:
             return [conv(v) for v in o]
         if isinstance(o, np.ndarray):
             return o.tolist()
-        return _plain(o)
+        return plain(o)
 
     path.write_text(json.dumps(conv(obj), default=float))
 
@@ -92,9 +69,21 @@ def _pct(x) -> str:
     return f"{float(x):.1f} %"
 
 
+# Tolerances used by several rows, each with the reason for its size.
+PHI_GRID = Tol(abs=0.01, why="one step of the seed's Φ grid (0 ≤ Φ ≤ 5 in 500 increments, §5.2.2)")
+TABLE_5_2 = Tol(rel=0.02, why="fmincon optimum that §5.2.3 says is not fully converged, printed to 3 digits; "
+                              "flapopt's mass properties differ from Table 5.1 by ≤ 1 % (conventions.md)")
+FE_FREQUENCY = Tol(rel=0.02, why="two plate FE models of one wing agree to ≲ 1 % (mesh, element); 3 digits printed")
+ROUND_OFF = Tol(abs=1e-12, why="an identity: only round-off may remain")
+
+
 # ----------------------------------------------------------------------------------------------
 # Ch. 2
 # ----------------------------------------------------------------------------------------------
+MINOR_CHANGE = 15.0
+"""Percentage points: a share that moves by less is "only a minor change" (Fig. 2.10)."""
+
+
 def study_ch2(ctx: Context) -> list[Row]:
     """Ch. 2 §2.3–2.4 (Fig. 2.5–2.8, 2.10–2.12, 2.15) via :mod:`flapopt.studies.ch2_modal`."""
     from flapopt.studies import ch2_modal as m
@@ -108,19 +97,17 @@ def study_ch2(ctx: Context) -> list[Row]:
     fw, hv = r["forward"], r["hover"]
     sp = fw["spectra"][0]
     rms = {k: sp[k]["rms"] for k in m.FORCING}
+    dom = tuple(sp[k]["dominant_harmonic"] for k in ("softening", "coriolis", "euler"))
     rows = [
         Row(S, "Fig. 2.5 excitation magnitudes, mode 1, forward (RMS, a′·1/s²)", "Euler > Coriolis > centrifugal",
             f"Euler {rms['euler']:.0f}, Coriolis {rms['coriolis']:.0f}, centrifugal {rms['centrifugal']:.0f}",
-            "agrees" if rms["euler"] > rms["coriolis"] > rms["centrifugal"] else "differs"),
+            ordered({f"RMS {k}": rms[k] for k in ("euler", "coriolis", "centrifugal")})),
         Row(S, "Fig. 2.6 dominant harmonic of stiffness / Coriolis / Euler (× ω_d)", "2 / 2 / 1",
-            f"{sp['softening']['dominant_harmonic']} / {sp['coriolis']['dominant_harmonic']} / "
-            f"{sp['euler']['dominant_harmonic']}",
-            "agrees" if (sp["softening"]["dominant_harmonic"], sp["coriolis"]["dominant_harmonic"],
-                         sp["euler"]["dominant_harmonic"]) == (2, 2, 1) else "differs"),
+            " / ".join(str(d) for d in dom), Claim(dom == (2, 2, 1), "largest harmonic lines are 2, 2, 1 × ω_d")),
     ]
     h = sp["centrifugal"]["harmonics"]
     rows.append(Row(S, "Fig. 2.6 centrifugal: 3ω_d line / ω_d line", "3ω_d predominant, ω_d lesser",
-                    float(h[2] / h[0]), "agrees" if h[2] > h[0] else "differs",
+                    float(h[2] / h[0]), above(h[2] / h[0], 1.0, "3ω_d line / ω_d line"),
                     "3ω_d is the larger line, but barely: the leading term −A_I α̇² sinβ cosβ ∝ cos²ωt sin ωt "
                     "= (sin ωt + sin 3ωt)/4 puts equal weight on both"))
     for k in range(2):
@@ -129,54 +116,71 @@ def study_ch2(ctx: Context) -> list[Row]:
         if k == 0:
             rows.append(Row(S, "Fig. 2.7 response shares, mode 1, forward (0–0.5 s)",
                             "Coriolis largest, Euler second, centrifugal minor", txt,
-                            "agrees" if s[2] > s[0] > s[1] else "differs"))
+                            ordered({"Coriolis share": s[2], "Euler share": s[0], "centrifugal share": s[1]})))
         else:
             rows.append(Row(S, "Fig. 2.8 response shares, mode 2, forward (0–0.5 s)",
                             "centrifugal significant; Euler, Coriolis comparatively low", txt,
-                            "agrees" if s[1] > max(s[0], s[2]) else "differs",
+                            Claim(bool(s[1] > max(s[0], s[2])), "centrifugal share > Euler and Coriolis shares"),
                             "with a′₂ = (−0.2289, −0.0044) the Euler term −A_I β̈ (at ω_d) is as large as the "
                             "near-resonant centrifugal one; the three shares come out comparable"))
+    beat = Tol(rel=0.02, why="Eq. 2.18 sets cos²β ≈ 1, which moves ω_avg by 0.1 Hz (1 % of the beat); the "
+                             "envelope comes from a 1.6 s record")
     rows += [
-        Row(S, "beat frequency, mode 1 Coriolis, forward (Hz)", float(fw["beat_frequency_eq_2_25_hz"]),
-            float(fw["beat_frequency_numeric_hz"]), "agrees",
-            "seed column: |ω_avg − 2ω_d|/2π from Eq. 2.18 and 2.25 (the seed gives no number); flapopt: "
-            "envelope frequency of the numerical Eq. 2.14 response", "Hz"),
-        Row(S, "beat frequency, mode 2 centrifugal, forward (Hz)", float(fw["beat_frequency_mode2_hz"]),
-            float(fw["beat_frequency_mode2_numeric_hz"]), "agrees", "seed column: |ω_avg,2 − 3ω_d|/2π", "Hz"),
+        Row(S, "beat frequency, mode 1 Coriolis, forward (seed: |ω_avg − 2ω_d|/2π of Eq. 2.18, 2.25)",
+            float(fw["beat_frequency_eq_2_25_hz"]), float(fw["beat_frequency_numeric_hz"]), beat,
+            "the seed prints no number: its Eq. 2.25 evaluated; flapopt: envelope frequency of the numerical "
+            "Eq. 2.14 response", "Hz"),
+        Row(S, "beat frequency, mode 2 centrifugal, forward (seed: |ω_avg,2 − 3ω_d|/2π)",
+            float(fw["beat_frequency_mode2_hz"]), float(fw["beat_frequency_mode2_numeric_hz"]), beat, "", "Hz"),
         Row(S, "ω_avg mode 1, forward / hover (Eq. 2.18, Hz)", "—",
             f"{fw['omega_avg'][0] / 2 / math.pi:.3f} / {hv['omega_avg'][0] / 2 / math.pi:.3f} (exact average "
             f"{fw['omega_avg_exact'][0] / 2 / math.pi:.3f} / {hv['omega_avg_exact'][0] / 2 / math.pi:.3f})",
-            "info", "Eq. 2.18 sets cos²β ≈ 1 in the average"),
+            None, "Eq. 2.18 sets cos²β ≈ 1 in the average"),
         Row(S, "Fig. 2.10 Coriolis share at the Table 2.5 point, forward / hover", "substantially larger than others",
             f"{_pct(fw['operating_point_shares'][2])} / {_pct(hv['operating_point_shares'][2])}",
-            "agrees" if min(fw["operating_point_shares"][2], hv["operating_point_shares"][2]) > 50 else "differs"),
+            above(min(fw["operating_point_shares"][2], hv["operating_point_shares"][2]), 50.0,
+                  "smaller of the two shares (%)", "'substantially larger': more than the other two terms together")),
     ]
     g, sh = fw["gamma0"], fw["gamma0_shares"][:, 2]
-    i1, i3 = int(np.argmin(abs(g - 0.1))), len(g) - 1
+    i1, i3 = int(np.argmin(abs(g - 0.1))), int(np.argmin(abs(g - 0.3)))
     rows.append(Row(S, "Fig. 2.10 forward: Coriolis share at γ₀ = 0.1 / 0.3", "only a minor change",
-                    f"{_pct(sh[i1])} / {_pct(sh[i3])}", "agrees" if sh[i3] - sh[i1] < 15 else "differs",
+                    f"{_pct(sh[i1])} / {_pct(sh[i3])}",
+                    below(abs(sh[i3] - sh[i1]), MINOR_CHANGE, "change from γ₀ = 0.1 to 0.3 (points)",
+                          "'only a minor change' on a 0–100 % scale"),
                     "the Coriolis response is ∝ γ₀ while the Euler one is dominated by its γ₀-free part Ω̇·b, "
                     "so the Coriolis share keeps growing with γ₀"))
     g, sh = hv["gamma0"], hv["gamma0_shares"][:, 2]
     j = [int(np.argmin(abs(g - x))) for x in (0.02, 0.03, 0.3)]
+    slope_lo = (sh[j[1]] - sh[j[0]]) / (g[j[1]] - g[j[0]])
+    slope_hi = (sh[j[2]] - sh[j[1]]) / (g[j[2]] - g[j[1]])
     rows.append(Row(S, "Fig. 2.10 hover: Coriolis share at γ₀ = 0.02 / 0.03 / 0.3",
                     "rapid decay below 0.03, minor change above", " / ".join(_pct(sh[i]) for i in j),
-                    "agrees" if sh[j[2]] - sh[j[1]] < 15 and sh[0] < 1 else "differs"))
+                    all_of(above(slope_lo / slope_hi, 5.0, "slope on 0.02–0.03 / slope on 0.03–0.3"),
+                           below(abs(sh[j[2]] - sh[j[1]]), MINOR_CHANGE, "change from 0.03 to 0.3 (points)"),
+                           why="'rapid' = five times steeper; 'minor' on a 0–100 % scale")))
     for name, c in (("forward", fw), ("hover", hv)):
-        a, b = c["ic"]["coriolis_share"], c["ic_coriolis_reading"]["coriolis_share"]
+        readings = {"IC in every term": c["ic"]["coriolis_share"],
+                    "IC in the Coriolis term only": c["ic_coriolis_reading"]["coriolis_share"]}
+        txt = "; ".join(f"{k}: {_pct(a.min())} / {_pct(100 * np.mean(a > 60))}" for k, a in readings.items())
+        lo, hi, most = 28.0, 38.0, 50.0
+        ok = [bool(lo < a.min() < hi and 100 * np.mean(a > 60) > most) for a in readings.values()]
         rows.append(Row(S, f"Fig. 2.11 {name}: min Coriolis share over the IC box / share of the box above 60 %",
-                        "≈ 33 % / most", f"IC in every term: {_pct(a.min())} / {_pct(100 * np.mean(a > 60))}; "
-                        f"IC in the Coriolis term only: {_pct(b.min())} / {_pct(100 * np.mean(b > 60))}",
-                        "differs", "the seed does not say which partial response carries the initial condition; "
-                                   "neither reading gives both numbers (docs/reproduction.md)"))
+                        "≈ 33 % / most", txt,
+                        Claim(any(ok), f"in either IC reading: {lo:g} < min share < {hi:g} % and more than "
+                                       f"{most:g} % of the box above 60 %",
+                              "'≈ 33 %' = within 5 points; 'most' = more than half"),
+                        "the seed does not say which partial response carries the initial condition; "
+                        "neither reading gives both numbers (docs/reproduction.md)"))
     d = r["damped"]
     rows.append(Row(S, "Fig. 2.12 beat modulation depth, first / last 0.5 s (ζ = 0.01)", "beat fades over seconds",
                     f"{d['depth_first_0_5s']:.2f} / {d['depth_last_0_5s']:.3f} "
                     f"(late response at 2ω_d: {d['late_harmonics'][1] / d['late_harmonics'].sum():.0%} of the lines)",
-                    "agrees" if d["depth_last_0_5s"] < 0.2 * d["depth_first_0_5s"] else "differs"))
+                    below(d["depth_last_0_5s"] / d["depth_first_0_5s"], 0.2, "last / first depth",
+                          "'fades': at least 80 % of the modulation gone")))
     mx = r["strain"]["max_abs"] * 1e6
     rows.append(Row(S, "Fig. 2.15 largest strain at P (max |ε_x|, |ε_y|, |τ_xy|, με)", "τ_xy largest; ε_x, ε_y small",
-                    f"{mx[0]:.0f}, {mx[1]:.0f}, {mx[2]:.0f}", "agrees" if mx[2] > max(mx[0], mx[1]) else "differs",
+                    f"{mx[0]:.0f}, {mx[1]:.0f}, {mx[2]:.0f}",
+                    Claim(bool(mx[2] > max(mx[0], mx[1])), "max |τ_xy| > max |ε_x| and max |ε_y|"),
                     "with Table 2.6 (ε_y,1 = 1577, τ_xy,1 = −691) τ_xy can dominate only if |q₂| ≳ |q₁|; "
                     "Tables 2.3–2.4 give |q₂|/|q₁| ≈ 0.07, so ε_y of mode 1 dominates"))
     return rows
@@ -197,16 +201,21 @@ def study_ch2_analytic(ctx: Context) -> list[Row]:
     rows = [
         Row(S, "Fig. 2.9 numeric/analytic peak ratio, mode 1 forward (global / median per wingbeat)",
             "numeric slightly larger at the peaks", f"{fw['peak_ratio']:.3f} / {fw['peak_ratio_local']:.3f}",
-            "agrees" if 1.0 < fw["peak_ratio_local"] < 1.15 else "differs"),
+            between(fw["peak_ratio_local"], 1.0, 1.15, "median ratio", "'slightly larger': by less than 15 %")),
         Row(S, "Fig. 2.9 NRMSE analytic vs numeric, 0–0.5 s, forward / hover", "agree reasonably well",
-            f"{fw['nrmse']:.3f} / {r['hover']['nrmse']:.3f}", "agrees" if fw["nrmse"] < 0.25 else "differs",
-            "the seed gives no number; the error grows with time as the averaged frequency drifts in phase"),
+            f"{fw['nrmse']:.3f} / {r['hover']['nrmse']:.3f}",
+            below(max(fw["nrmse"], r["hover"]["nrmse"]), 0.25, "larger NRMSE",
+                  "'reasonably well': the error is under a quarter of the RMS"),
+            "the error grows with time as the averaged frequency drifts in phase"),
         Row(S, "Fig. 2.9 error sources: stiffness averaging / Bessel truncation (NRMSE)",
             "both (cos β, sin β approximations and ω_avg)",
-            f"{fw['nrmse_lti_vs_numeric']:.3f} / {fw['nrmse_vs_lti']:.3f}", "agrees",
+            f"{fw['nrmse_lti_vs_numeric']:.3f} / {fw['nrmse_vs_lti']:.3f}",
+            all_of(above(fw["nrmse_lti_vs_numeric"], 0.01, "NRMSE of the averaging"),
+                   above(fw["nrmse_vs_lti"], 0.01, "NRMSE of the truncation"),
+                   why="'both' contribute: each alone ≥ 1 % of the RMS"),
             "Eq. 2.19 integrated with the exact forcing separates the two"),
         Row(S, "Appendix B vs numeric as amplitudes → 0 (NRMSE at scale s)", "—",
-            ", ".join(f"s={x['scale']:g}: {x['nrmse']:.4f}" for x in r["scaling"]), "info",
+            ", ".join(f"s={x['scale']:g}: {x['nrmse']:.4f}" for x in r["scaling"]), None,
             "the approximations are consistent: the error vanishes with the amplitudes"),
     ]
     # every closed form solves its own forcing; Σ T_n equals the Bessel-approximated forcing
@@ -216,13 +225,19 @@ def study_ch2_analytic(ctx: Context) -> list[Row]:
     bf = an.bessel_forcing(FORWARD, t, a[0])
     err = max(float(np.max(np.abs(sum(x[2] for x in b[k]) - bf[k])) / np.max(np.abs(bf[k]))) for k in FORCING)
     rows.append(Row(S, "Appendix B: Σ T_n = Bessel-approximated forcing (max rel. error, 14 terms)", 0.0, err,
-                    "agrees" if err < 1e-12 else "differs", "with B.62 corrected (next row)"))
-    c2 = b["euler"][1][1]
-    printed = an.EULER_T2_AS_PRINTED * c2 * (1 - np.cos(2 * FORWARD.omega_d * t))
-    wrong = float(np.max(np.abs(printed - b["euler"][1][2])) / np.max(np.abs(b["euler"][1][2])))
-    rows.append(Row(S, "B.62 Euler T₂ factor", "¼ C₂[1 − cos 2ωt]", "½ C₂[1 − cos 2ωt]", "slip",
-                    f"−γA_I α̈ cos β = ½C₂(1 − cos 2ωt); B.63's q₂ solves the ½ form; the printed ¼ is off by "
-                    f"{wrong:.0%}"))
+                    ROUND_OFF, "with B.62's factor as derived (next row)"))
+    # B.62: the factor of C₂(1 − cos 2ωt) that the Euler forcing needs, fitted from the forcing itself
+    e = b["euler"]
+    rest = bf["euler"] - sum(x[2] for i, x in enumerate(e) if i != 1)
+    basis = e[1][1] * (1 - np.cos(2 * FORWARD.omega_d * t))
+    factor = float(basis @ rest / (basis @ basis))
+    printed = an.EULER_T2_AS_PRINTED * basis
+    wrong = float(np.max(np.abs(printed - e[1][2])) / np.max(np.abs(e[1][2])))
+    rows.append(Row(S, "B.62 Euler T₂ = k·C₂[1 − cos 2ωt]: k (flapopt: fitted to the Bessel forcing)",
+                    an.EULER_T2_AS_PRINTED, factor,
+                    Tol(abs=1e-9, why="a rational factor of a closed form: equal up to round-off"),
+                    f"seed misprint (docs/conventions.md): −γA_I α̈ cos β = ½C₂(1 − cos 2ωt) and B.63's q₂ solves "
+                    f"the ½ form; the printed ¼ is off by {wrong:.0%}"))
     return rows
 
 
@@ -242,34 +257,44 @@ def study_ch3_stage(ctx: Context) -> list[Row]:
     S = "ch3_stage"
     f1, f2 = r["fe_hz"]
     rows = [
-        Row(S, "Table 3.2 wing f₁ (flapopt.fem.plate, assumed geometry)", 20.5, f1, "differs",
+        Row(S, "Table 3.2 wing f₁ (flapopt.fem.plate, assumed geometry)", 20.5, f1, FE_FREQUENCY,
             "geometry assumed (docs/fem.md): ≈ +0.8 Hz per mm of clamp line; the model uses the measured "
             "20.0 / 140.6 Hz with the FE shapes, as the seed does", "Hz"),
-        Row(S, "Table 3.2 wing f₂ (torsion)", 146.0, f2, "differs", "as f₁", "Hz"),
+        Row(S, "Table 3.2 wing f₂ (torsion)", 146.0, f2, FE_FREQUENCY, "as f₁", "Hz"),
         Row(S, "Fig. 3.14 static strain at the gauge, wing 60° from vertical", 60.0, r["gravity_60deg_ue"],
-            "agrees", "seed: 'nearly 60e-6'; 4 FE modes, FE frequencies, gauge assumed at (0, 2.4 cm)", "με"),
+            Tol(abs=5.0, why="'nearly 60' has one significant digit (±5 με)"),
+            "4 FE modes, FE frequencies, gauge assumed at (0, 2.4 cm): the magnitude scales with the gauge position",
+            "με"),
         Row(S, "§3.2.2 roll strain with / without the 2.5 cm −I″ offset", "offset does not affect roll",
-            float(r["roll_offset_ratio"]), "agrees" if abs(r["roll_offset_ratio"] - 1) < 1e-6 else "differs",
+            float(r["roll_offset_ratio"]), below(abs(r["roll_offset_ratio"] - 1), 1e-6, "|ratio − 1|",
+                                                 "'does not affect': equal up to the solver's round-off"),
             "roll forcing is −α̈ A_J; an offset along I″ changes A_I only"),
         Row(S, "§3.2.2 pitch strain with / without the offset (35°)", "offset significantly increases pitch",
-            float(r["pitch_offset_ratio"]), "agrees" if r["pitch_offset_ratio"] > 3 else "differs",
+            float(r["pitch_offset_ratio"]), above(r["pitch_offset_ratio"], 3.0, "ratio",
+                                                  "'significantly increases': more than threefold"),
             "without offset the symmetric bending mode has A_I ≈ 0"),
         Row(S, "§3.2.3 pitch–roll: |ε(3ω)| / |ε(ω)| at roll 29°, pitch 23°", "minor 3ω (centrifugal)",
-            float(r["pitch_roll_3w_over_w"]), "agrees" if r["pitch_roll_3w_over_w"] < 0.2 else "differs"),
-        Row(S, "§3.3 pitch–yaw: |ε(2ω)| / |ε(ω)| at pitch 18°, yaw 29°", "gyroscopic up to 4 × inertial (measured)",
-            float(r["pitch_yaw_2w_over_w_at_29deg"]), "differs",
+            float(r["pitch_roll_3w_over_w"]), below(r["pitch_roll_3w_over_w"], 0.2, "ratio",
+                                                    "'minor': under a fifth of the ω line")),
+        Row(S, "§3.3 pitch–yaw: |ε(2ω)| / |ε(ω)| at pitch 18°, yaw 29° (measured: 'as much as four times')", 4.0,
+            float(r["pitch_yaw_2w_over_w_at_29deg"]),
+            Tol(rel=0.5, why="a measured maximum on a rig whose bracket vibrates at 2ω (§3.2.6); gauge assumed"),
             "the seed reports the model over-predicting 2ω in pitch–yaw (§3.2.6); the ω term comes only from the "
             "0.5 cm −I″ adapter offset and is very sensitive to it"),
     ]
+    split_why = "the gyroscopic strain moves to the split lines and none is left at 2ω = 10 Hz"
     sp = r["sweeps"]["split_roll_yaw"]["magnitude_ue"][-1]
     rows.append(Row(S, "Fig. 3.16 roll 5 Hz / yaw 3 Hz: |ε| at 2, 8, 10 Hz (yaw 23°)", "gyroscopic lines at 2 and 8 Hz",
-                    f"{sp[0]:.1f}, {sp[3]:.1f}, {sp[4]:.2g}", "agrees" if sp[3] > 10 * sp[4] else "differs",
+                    f"{sp[0]:.1f}, {sp[3]:.1f}, {sp[4]:.2g}",
+                    Claim(bool(min(sp[0], sp[3]) > 10 * sp[4]), "min(|ε(2 Hz)|, |ε(8 Hz)|) > 10 |ε(10 Hz)|",
+                          split_why),
                     "8 Hz strong; at 2 Hz the Euler term −γα̈A_I nearly cancels the Coriolis term (Coriolis ∝ 3·5, "
                     "Euler ∝ 5²/2 with opposite signs at the difference frequency)"))
     sp = r["sweeps"]["split_pitch_yaw"]["magnitude_ue"][-1]
     rows.append(Row(S, "Fig. 3.16b pitch 5 Hz / yaw 3 Hz: |ε| at 2, 8, 10 Hz (yaw 29°)",
                     "gyroscopic lines at 2 and 8 Hz", f"{sp[0]:.1f}, {sp[3]:.1f}, {sp[4]:.2g}",
-                    "agrees" if sp[3] > 10 * sp[4] else "differs", "as roll–yaw: the 8 Hz line dominates"))
+                    Claim(bool(min(sp[0], sp[3]) > 10 * sp[4]), "min(|ε(2 Hz)|, |ε(8 Hz)|) > 10 |ε(10 Hz)|",
+                          split_why), "as roll–yaw: the 8 Hz line dominates"))
     names = {"pitch": ("Fig. 3.9 pitch 35°", 0), "roll": ("Fig. 3.10 roll 60°", 0),
              "pitch_roll": ("Fig. 3.11 pitch–roll, pitch 23°", 0), "roll_yaw": ("Fig. 3.12 roll–yaw, yaw 23°", 1),
              "pitch_yaw": ("Fig. 3.13 pitch–yaw, yaw 29°", 1)}
@@ -277,7 +302,7 @@ def study_ch3_stage(ctx: Context) -> list[Row]:
         m = r["sweeps"][name]["magnitude_ue"][-1]
         ms = r["sweeps_seed_method"][name]["magnitude_ue"][-1]
         rows.append(Row(S, f"{label}: predicted |ε_y| at ω, 2ω (steady ζ=0.01 / seed method)",
-                        "values only in the figure", f"{m[0]:.1f}, {m[1]:.1f} / {ms[0]:.1f}, {ms[1]:.1f}", "info",
+                        "values only in the figure", f"{m[0]:.1f}, {m[1]:.1f} / {ms[0]:.1f}, {ms[1]:.1f}", None,
                         "seed method (Appendix C): from rest, undamped, 2 s FFT; the 5 Hz line leaks between bins"
                         if j == 0 else "", "με"))
     return rows
@@ -290,18 +315,36 @@ def study_ch3_measurement(ctx: Context) -> list[Row]:
     r = me.run(ctx.fast, workdir=ctx.out / "measurement_example")
     S = "ch3_measurement"
     return [
-        Row(S, "Eq. 3.1 with Table 3.1: strain per volt", 4 / (5 * 2.14 * 175), float(me.strain_from_voltage(1.0)),
-            "agrees", "1 V at the amplifier = 2136.8 με", "1/V"),
-        Row(S, "synthetic CSV round trip: |ε(ω)| recovered", r["true_omega_ue"], r["omega_ue"], "agrees",
+        Row(S, "Eq. 3.1 with Table 3.1: strain per volt (seed: 4/(BV·GF·AG))", 4 / (5 * 2.14 * 175),
+            float(me.strain_from_voltage(1.0)), Tol(rel=1e-12, why="the same formula: round-off only"),
+            "1 V at the amplifier = 2136.8 με", "1/V"),
+        Row(S, "synthetic CSV round trip: |ε(ω)| recovered (reference: the synthetic 120 με)", r["true_omega_ue"],
+            r["omega_ue"], Tol(rel=0.01, why="1 με RMS white noise on the synthetic record"),
             "120 με at 5 Hz + noise, written as voltage, read back", "με"),
-        Row(S, "synthetic: 2ω growth above the §3.1.2 baseline", 15.0, r["two_omega_growth_ue"], "info",
-            "true gyroscopic 2ω = 15 με; the magnitude subtraction ignores the motor harmonic's phase", "με"),
+        Row(S, "synthetic: 2ω growth above the §3.1.2 baseline", "— (synthetic truth 15 με)", r["two_omega_growth_ue"],
+            None, "the magnitude subtraction ignores the motor harmonic's phase", "με"),
     ]
 
 
 # ----------------------------------------------------------------------------------------------
 # Ch. 5 Example One
 # ----------------------------------------------------------------------------------------------
+def _eq_5_14_exponent(ex, phi: float = 0.6) -> float:
+    """Exponent n of α₀ in the correction terms of Eq. 5.14, computed from Eq. 5.11 as printed.
+
+    The 2τ coefficient of A_y q″α′ is −(α₀²/2)A_y²[C₁ + α₀ⁿ(C₂ + 9C₃)]; with the powers of
+    q_perturbation at α₀ and 2α₀, n = log₂ of the ratio of the bracket minus C₁.
+    """
+    tau = ex.tau_grid()
+    c = ex.coefficients(phi)
+    r = []
+    for a0 in (ex.ALPHA0, 2 * ex.ALPHA0):
+        p = ex.powers(tau, ex.q_perturbation(tau, phi, a0), a0)["elastic_truncated"]
+        s2 = -ex.harmonic(tau, p, 2).imag  # coefficient of sin 2τ
+        r.append(-2 * s2 / (a0**2 * ex.A_Y**2) - c["C1"])
+    return float(math.log2(r[1] / r[0]))
+
+
 def study_ch5_example_one(ctx: Context) -> list[Row]:
     """§5.2.2 Example One: minima, readings of Eq. 5.13–5.15, damping variants, coefficient checks."""
     from flapopt.studies import ch5_example_one as ex
@@ -319,57 +362,71 @@ def study_ch5_example_one(ctx: Context) -> list[Row]:
     v = r["variants"]
     glob = lambda key: mn[key][0] if mn[key] else float("nan")  # noqa: E731
     loc = [x for x in mn["numeric/exact"] if x > 2]
+    damped = "the seed's numeric solution has ζ = 0.01 (§5.2.2) without saying how it enters Eq. 5.7"
     rows = [
         Row(S, "global minimum of P_RMS, numeric, exact power d(T+V)/dt (Eq. 5.3)", 0.23, glob("numeric/exact"),
-            "differs", "the O(q²) power term α′(α′q²)′ dropped in Eq. 5.13 is of the same order as the α₀² terms "
-                       "kept in q; with it the minimum moves to lower Φ", "Φ"),
-        Row(S, "global minimum, numeric, truncated power Eq. 5.13", 0.23, glob("numeric/truncated"), "agrees",
+            PHI_GRID, "the O(q²) power term α′(α′q²)′ dropped in Eq. 5.13 is of the same order as the α₀² terms "
+                      f"kept in q; with it the minimum moves to lower Φ (perturbation {glob('pert/exact'):.4f}, "
+                      f"time-averaged {glob('avg/exact'):.4f}; docs/conventions.md)", "Φ"),
+        Row(S, "global minimum, numeric, truncated power Eq. 5.13", 0.23, glob("numeric/truncated"), PHI_GRID,
             "the seed's 0.23 is the truncated-power minimum", "Φ"),
-        Row(S, "global minimum, perturbation (5.11) / time-averaged (5.9), truncated power", 0.23,
-            glob("pert/truncated"), "agrees", f"time-averaged: {glob('avg/truncated'):.4f}; exact power: "
-                                              f"{glob('pert/exact'):.4f} / {glob('avg/exact'):.4f}", "Φ"),
-        Row(S, "local minimum near Φ = 3, numeric, undamped", 2.99, loc[0] if loc else float("nan"), "agrees",
-            "just below the 3τ superharmonic resonance √(9 + α₀²/2) ≈ 3.0025 (the perturbation's pole sits at 3)",
+        Row(S, "global minimum, perturbation (5.11), truncated power", 0.23, glob("pert/truncated"), PHI_GRID, "",
             "Φ"),
-        Row(S, "local minimum with ζ = 0.01 as 2ζω₁q̇ / as 2ζωq̇", 2.99,
-            v["zeta_natural"]["local"], "agrees", f"2ζωq̇ (drive-referred): {v['zeta_drive']['local']:.4f}", "Φ"),
-        Row(S, "global minimum with ζ = 0.01 as 2ζω₁q̇ / 2ζωq̇ / without damping power (exact power)", 0.23,
-            v["zeta_natural"]["global"], "differs",
-            f"2ζωq̇: {v['zeta_drive']['global']:.4f}; damping power excluded: "
+        Row(S, "global minimum, time-averaged (5.9), truncated power", 0.23, glob("avg/truncated"), PHI_GRID, "",
+            "Φ"),
+        Row(S, "local minimum near Φ = 3, numeric, undamped", 2.99, loc[0] if loc else float("nan"), PHI_GRID,
+            "just below the 3τ superharmonic resonance √(9 + α₀²/2) ≈ 3.0025, one grid step above the seed's "
+            f"value; {damped}", "Φ"),
+        Row(S, "local minimum with ζ = 0.01 as 2ζω₁q̇ (the library's modal damping)", 2.99,
+            v["zeta_natural"]["local"], PHI_GRID, damped, "Φ"),
+        Row(S, "local minimum with ζ = 0.01 as 2ζωq̇ (referred to the drive)", 2.99, v["zeta_drive"]["local"],
+            PHI_GRID, damped, "Φ"),
+        Row(S, "global minimum with ζ = 0.01 as 2ζω₁q̇ (exact power)", 0.23, v["zeta_natural"]["global"], PHI_GRID,
+            f"exact power, as the first row; damping power excluded: "
             f"{v['zeta_natural_no_damping_power']['global']:.4f}; undamped: {v['undamped']['global']:.4f}", "Φ"),
+        Row(S, "global minimum with ζ = 0.01 as 2ζωq̇ (exact power)", 0.23, v["zeta_drive"]["global"], PHI_GRID,
+            "exact power, as the first row", "Φ"),
         Row(S, "Λ at the global minimum (numeric, exact, undamped / ζ as 2ζωq̇)", "Λ maximal there",
-            f"{v['undamped']['lam_global']:.1f} / {v['zeta_drive']['lam_global']:.1f}", "info",
+            f"{v['undamped']['lam_global']:.1f} / {v['zeta_drive']['lam_global']:.1f}", None,
             "near-perfect cancellation of the rigid 2τ power"),
-        Row(S, "Eq. 5.15 root, α₀² reading / as printed (α₀) / leading order", 0.23,
-            r["cancellation"]["alpha0_squared"], "agrees",
-            f"as printed: {r['cancellation']['as_printed']:.4f}; leading −C₁: {r['cancellation']['leading']:.4f}",
-            "Φ"),
-        Row(S, "Eq. 5.14–5.15 exponent of α₀ in the correction terms", "α₀", "α₀²", "slip",
-            "from Eq. 5.11, A_y q″α′ = −(α₀²/2)A_y²[(C₁ + α₀²C₂ + 9α₀²C₃) sin 2τ + 9α₀²C₃ sin 4τ]"),
+        Row(S, "Eq. 5.15 root, α₀² reading", 0.23, r["cancellation"]["alpha0_squared"], PHI_GRID,
+            f"leading order (−C₁ only): {r['cancellation']['leading']:.4f}", "Φ"),
+        Row(S, "Eq. 5.15 root, as printed (α₀)", 0.23, r["cancellation"]["as_printed"], PHI_GRID,
+            "seed misprint (docs/conventions.md): the printed exponent does not give the seed's own minimum", "Φ"),
+        Row(S, "Eq. 5.14–5.15 exponent of α₀ in the correction terms (flapopt: computed from Eq. 5.11)", 1.0,
+            _eq_5_14_exponent(ex), Tol(abs=1e-6, why="an integer exponent, computed up to round-off"),
+            "seed misprint (docs/conventions.md): from Eq. 5.11, "
+            "A_y q″α′ = −(α₀²/2)A_y²[(C₁ + α₀²C₂ + 9α₀²C₃) sin 2τ + 9α₀²C₃ sin 4τ]"),
     ]
-    i = int(np.argmin(abs(sw["phi"] - 0.23)))
-    num = sw["rms"]["numeric"]["truncated"][i]
-    dev = {k: abs(sw["rms"][k]["truncated"][i] / num - 1) for k in ("avg", "pert")}
+    # Eq. 5.13 power of each method at Φ = 0.23 itself (not the nearest sweep point)
+    at = {k: ex.rms_function(k, "truncated")(0.23) for k in ("avg", "pert", "numeric")}
+    dev = {k: abs(at[k] / at["numeric"] - 1) for k in ("avg", "pert")}
     rows.append(Row(S, "P_RMS at Φ = 0.23 (Eq. 5.13) vs numeric: time-averaged / perturbation (rel. difference)",
                     "only perturbation and numeric agree quantitatively", f"{dev['avg']:.0%} / {dev['pert']:.1%}",
-                    "agrees" if dev["pert"] < 0.2 * dev["avg"] else "differs"))
+                    all_of(below(dev["pert"], 0.05, "perturbation"), above(dev["avg"], 0.05, "time-averaged"),
+                           why="'quantitative agreement': within 5 % of the numeric P_RMS")))
     c = r["components"]
     rows += [
-        Row(S, "Fig. 5.3 phase between rigid and elastic 2τ power", math.pi, c["phase_difference_2"], "agrees",
-            "", "rad"),
+        Row(S, "Fig. 5.3 phase between rigid and elastic 2τ power", math.pi, c["phase_difference_2"],
+            Tol(abs=0.1, why="'a π phase difference' read off Fig. 5.3 (0.1 rad ≈ 6°)"), "", "rad"),
         Row(S, "Fig. 5.3 P_RMS,total / P_RMS,rigid at the minimum", "elastic almost entirely negates rigid",
-            c["rms_ratio_total_to_rigid"], "agrees" if c["rms_ratio_total_to_rigid"] < 0.1 else "differs"),
+            c["rms_ratio_total_to_rigid"], below(c["rms_ratio_total_to_rigid"], 0.1, "ratio",
+                                                 "'almost entirely': less than 10 % is left")),
     ]
     o = r["orders"].max(axis=1)
-    rows.append(Row(S, "Eq. 5.12 check: max |Taylor coeff. of the Eq. 5.7 residual| of order 0–4 / 5 (CasADi AD)",
-                    "O(α₀³) remainder", f"{o[:5].max():.1e} / {o[5]:.3f}",
-                    "agrees" if o[:5].max() < 1e-12 < o[5] else "differs",
-                    "the residual starts at α₀⁵: the expansion is in α₀², so the error of q is O(α₀⁵), not O(α₀³)"))
+    rows.append(Row(S, "Eq. 5.11 remainder: max |Taylor coeff. of the Eq. 5.7 residual| of order 0–2 / 0–4 / 5 "
+                       "(CasADi AD)", "O(α₀³) remainder", f"{o[:3].max():.1e} / {o[:5].max():.1e} / {o[5]:.3f}",
+                    below(o[:3].max(), 1e-12, "max |R₀…R₂|", "an O(α₀³) remainder needs orders 0–2 to vanish; "
+                                                             "round-off is ~1e-16"),
+                    "the bound holds but is not sharp: orders 3 and 4 vanish too, the expansion is in α₀² and the "
+                    "remainder O(α₀⁵)"))
     for phi, cv in r["convergence"].items():
-        rows.append(Row(S, f"fitted error order in α₀ at Φ = {phi} (perturbation / time-averaged)", "5 / 3",
-                        f"{cv['order']['pert']:.2f} / {cv['order']['avg']:.2f}",
-                        "agrees" if abs(cv["order"]["pert"] - 5) < 0.3 and abs(cv["order"]["avg"] - 3) < 0.3
-                        else "differs", "seed column: the orders the expansions imply (α₀ = 4°, 8°, 16°)"))
+        rows.append(Row(S, f"fitted error order in α₀ at Φ = {phi} (perturbation / time-averaged)",
+                        "O(α₀³) remainder (Eq. 5.11)", f"{cv['order']['pert']:.2f} / {cv['order']['avg']:.2f}",
+                        above(cv["order"]["pert"], 2.7, "perturbation order",
+                              "O(α₀³) bounds the error by α₀³; 0.3 slack for a three-point log-log fit"),
+                        "α₀ = 4°, 8°, 16°; the perturbation's order is 5 (expansion in α₀²), the time-averaged "
+                        "solution's 3"))
     return rows
 
 
@@ -386,22 +443,40 @@ def study_hover(ctx: Context) -> list[Row]:
     c = hp.fixed()
     search = global_search(hp, starts=2 if ctx.fast else 6, seed=0, c=c)
     if search.best is None:
-        return [Row("hover", "Table 5.2 optimum", "found", "no stable optimum", "differs")]
+        return [Row("hover", "Table 5.2 optimum", "found", "no stable optimum",
+                    Claim(False, "a stable optimum is found"), "global_search returned none")]
     s = summarise(hp, search.best, c, n_times=400 if ctx.fast else 1000)
     S = "hover"
     return [
-        Row(S, "Table 5.2 α₀", 59.5, s["roll_amplitude_deg"], "agrees", "", "deg"),
-        Row(S, "Table 5.2 β₀", 68.7, s["pitch_amplitude_deg"], "agrees", "", "deg"),
-        Row(S, "Table 5.2 φ_β", 1.58, s["pitch_phase_rad"], "agrees", "", "rad"),
-        Row(S, "Table 5.2 γ₀", -0.47, s["deviation_amplitude_deg"], "agrees",
-            "'converges to a near-zero value'; flapopt's optimum has γ₀ = 0", "deg"),
-        Row(S, "Table 5.2 ω₁", 84.6, s["natural_frequency_hz"], "agrees", "", "Hz"),
-        Row(S, "§5.2.3 compliance ratio Λ", 1.32, s["compliance_ratio"], "differs",
-            "Λ is steep in ω₁ above the 3ω resonance; ζ = 0.05 gives 1.32 (docs/validation.md)"),
-        Row(S, "§5.2.3 P_max per body mass (2 wings, peak |P|)", 95.0, s["peak_power_per_mass_W_per_kg"], "agrees",
+        Row(S, "Table 5.2 α₀", 59.5, s["roll_amplitude_deg"], TABLE_5_2, "", "deg"),
+        Row(S, "Table 5.2 β₀", 68.7, s["pitch_amplitude_deg"], TABLE_5_2, "", "deg"),
+        Row(S, "Table 5.2 φ_β", 1.58, s["pitch_phase_rad"], TABLE_5_2, "", "rad"),
+        Row(S, "Table 5.2 γ₀", -0.47, s["deviation_amplitude_deg"],
+            Tol(abs=1.0, why="the seed's 'near-zero value', which shrinks as its optimizer tolerances are reduced"),
+            "flapopt's optimum has γ₀ = 0", "deg"),
+        Row(S, "Table 5.2 ω₁", 84.6, s["natural_frequency_hz"], TABLE_5_2, "", "Hz"),
+        Row(S, "§5.2.3 compliance ratio Λ", 1.32, s["compliance_ratio"],
+            Tol(rel=0.05, why="Λ falls ≈ 0.04 per Hz of ω₁ here: the 2 % allowed on ω₁ (1.7 Hz) moves it ≈ 5 %"),
+            "Λ is steep in ω₁ above the 3ω resonance; at the seed's own optimum flapopt gives 1.42, ζ = 0.05 "
+            "would give 1.32 (docs/validation.md)"),
+        Row(S, "§5.2.3 P_max per body mass (2 wings, peak |P|)", 95.0, s["peak_power_per_mass_W_per_kg"],
+            Tol(rel=0.05, why="a peak of |P(t)|, 2 digits; peaks move more than RMS values (at the seed's own "
+                              "optimum flapopt gives 98–99 W/kg)"),
             "peak reading of P_max (docs/conventions.md)", "W/kg"),
-        Row(S, "lift / weight at the optimum", 1.0, s["lift_to_weight"], "agrees", "hover constraint"),
+        Row(S, "lift / weight at the optimum (hover)", 1.0, s["lift_to_weight"],
+            Tol(abs=1e-3, why="the NLP's equality constraint, re-evaluated on 400 / 1000 samples"), "hover constraint"),
     ]
+
+
+def _lift_maximum(lift, phases) -> tuple[float, float]:
+    """(φ_β, lift) of the maximum of ``lift(φ_β)``: the best grid point refined by a bounded search."""
+    from scipy import optimize
+
+    v = np.array([lift(p) for p in phases])
+    i, step = int(np.argmax(v)), phases[1] - phases[0]
+    res = optimize.minimize_scalar(lambda p: -lift(p), bounds=(phases[i] - step, phases[i] + step),
+                                   method="bounded", options={"xatol": 1e-4})
+    return (float(res.x), float(-res.fun)) if -res.fun >= v[i] else (float(phases[i]), float(v[i]))
 
 
 def study_lift(ctx: Context) -> list[Row]:
@@ -412,21 +487,27 @@ def study_lift(ctx: Context) -> list[Row]:
 
     ins = preset("hawkmoth-ch4")
     phases = np.linspace(0.0, 2 * math.pi, 12 if ctx.fast else 24, endpoint=False)
-    out = {}
-    for am in (False, True):
-        lw = []
-        for ph in phases:
-            kin = Kinematics.harmonic(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(45),
-                                      pitch_phase=ph, frequency=25.0)
-            lw.append(evaluate_wingbeat(ins.wing, kin, ins.coefficients, body_mass=ins.body_mass, n_times=400,
-                                        added_mass=am, with_rigid_reference=False).summary["lift_to_weight"])
-        out[am] = np.array(lw)
+
+    def lift(ph, am):
+        kin = Kinematics.harmonic(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(45),
+                                  pitch_phase=ph, frequency=25.0)
+        return evaluate_wingbeat(ins.wing, kin, ins.coefficients, body_mass=ins.body_mass, n_times=400,
+                                 added_mass=am, with_rigid_reference=False).summary["lift_to_weight"]
+
+    best = {am: _lift_maximum(lambda p, am=am: lift(p, am), phases) for am in (False, True)}
     S = "lift"
+    lw_tol = Tol(abs=0.01, why="'25 % greater than the weight' is a statement to the percent (twice its rounding)")
+    ph_tol = Tol(abs=0.3, why="'in the neighbourhood of π/2', taken as within 0.3 rad (17°)")
+    reading = ("the seed does not say whether its mean vertical force includes added mass; its 1.25 lies "
+               f"between {best[False][1]:.3f} (without) and {best[True][1]:.3f} (with) "
+               "(docs/validation.md, docs/conventions.md)")
     return [
-        Row(S, "§4.2.2 max mean vertical force / weight (no added mass)", 1.25, float(out[False].max()), "differs",
-            f"with added mass {out[True].max():.3f}; the seed's 1.25 lies between (docs/validation.md)"),
-        Row(S, "§4.2.2 φ_β of the maximum (no added mass)", math.pi / 2, float(phases[np.argmax(out[False])]),
-            "agrees", f"with added mass {phases[np.argmax(out[True])]:.2f} rad; grid step {phases[1]:.2f} rad", "rad"),
+        Row(S, "§4.2.2 max mean vertical force / weight, no added mass", 1.25, best[False][1], lw_tol, reading),
+        Row(S, "§4.2.2 max mean vertical force / weight, with added mass", 1.25, best[True][1], lw_tol, reading),
+        Row(S, "§4.2.2 φ_β of the maximum, no added mass", math.pi / 2, best[False][0], ph_tol,
+            "without added mass the sweep is symmetric about π/2", "rad"),
+        Row(S, "§4.2.2 φ_β of the maximum, with added mass", math.pi / 2, best[True][0], ph_tol,
+            "the added-mass force shifts the optimum phase later", "rad"),
     ]
 
 
@@ -442,11 +523,15 @@ def study_fem(ctx: Context) -> list[Row]:
     E, _ = r.scaled_to_frequency(2 * math.pi * 84.6)
     S = "fem"
     return [
-        Row(S, "Ch. 5 wing |a₁| (Table 5.1)", 0.55, float(abs(r.a[0, 1]) / SQRT_G_CM), "agrees",
+        Row(S, "Ch. 5 wing |a₁| (Table 5.1)", 0.55, float(abs(r.a[0, 1]) / SQRT_G_CM),
+            Tol(rel=0.02, why="Table 5.1 prints 2 digits (±1 %); the FE mesh (h ≤ 4 mm) adds ≲ 1 %"),
             f"sign is the mode sign; h = {h * 1e3:g} mm", "√g·cm"),
-        Row(S, "Ch. 5 wing I_xx", 31.38, float(r.second_moments[1] * 1e9), "agrees", "meshed planform", "g·mm²"),
-        Row(S, "Ch. 5 wing first mode", "bending", r.labels[0], "agrees" if r.labels[0] == "bending" else "differs"),
-        Row(S, "E for ω₁ = 84.6 Hz", "back-calculated, not given", f"{E / 1e9:.0f} GPa", "info",
+        Row(S, "Ch. 5 wing I_xx", 31.38, float(r.second_moments[1] * 1e9),
+            Tol(rel=0.02, why="Table 5.1 and the exact planform differ by 0.9 % (conventions.md); the meshed curved "
+                              "edge loses ≲ 1.3 % at h = 4 mm"), "meshed planform", "g·mm²"),
+        Row(S, "Ch. 5 wing first mode", "bending", r.labels[0],
+            Claim(r.labels[0] == "bending", "FE first mode classified as bending")),
+        Row(S, "E for ω₁ = 84.6 Hz", "back-calculated, not given", f"{E / 1e9:.0f} GPa", None,
             "not a membrane material: an equivalent bending stiffness (docs/fem.md)"),
     ]
 
@@ -474,19 +559,27 @@ def _steering_rows(stg, tr, ctx: Context) -> list[Row]:
     yaw = tr.two_wing_yaw_rate(m, math.pi, 1.25 * math.pi, 0.75 * math.pi, n_sub=50 if ctx.fast else 200)
     imp = tr.impulse_sweep(m, 0.0, np.linspace(0, 2 * math.pi, 5 if ctx.fast else 9), 1.0,
                            n_sub=50 if ctx.fast else 200)
+    j_in, j_aero = np.abs(imp["inertial_nd"][:, 0]).max(), np.abs(imp["aero_nd"][:, 0]).max()
+    mx_max = np.abs(Mf[:, 0]).max()
     S = "steering"
     return [
-        Row(S, "Fig. 4.6 first-order mean M̃_Z (max over φ_γ)", 0.0, float(np.abs(Mf[:, 2]).max()), "agrees"),
-        Row(S, "Fig. 4.6 M̃_X at φ_γ = π / max |M̃_X|", 0.0, float(Mf[i_pi, 0]), "agrees",
-            f"max |M̃_X| = {np.abs(Mf[:, 0]).max():.3f}, M̃_Y(π) = {Mf[i_pi, 1]:.3f}"),
-        Row(S, "Fig. 4.7 max |mean H̃| over φ_γ", "—", float(np.abs(Hf).max()), "info"),
-        Row(S, "§4.2.2 deviation share of mean vertical force (full model, max over φ_γ)", 0.002,
-            share["max_share_deviation"], "differs", "first order exactly 0; any share is O(γ₀²) (docs/steering.md)"),
-        Row(S, "Fig. 4.9 max |first-order inertial yaw impulse J̃_X| (N = 1)", "comparable to aero",
-            f"inertial {np.abs(imp['inertial_nd'][:, 0]).max():.3f}, aero {np.abs(imp['aero_nd'][:, 0]).max():.3f}",
-            "info"),
-        Row(S, "§4.2.6 body yaw rate, two wings π → 5π/4 / 3π/4, 1 wingbeat", 800.0,
-            math.degrees(yaw["total"]), "differs", "docs/steering.md: about 70–75 % of the seed's number", "deg/s"),
+        Row(S, "Fig. 4.6 first-order mean M̃_Z (max over φ_γ)", 0.0, float(np.abs(Mf[:, 2]).max()),
+            Tol(abs=1e-9, why="'average to zero over the entire range of φ_γ': zero by symmetry, round-off only")),
+        Row(S, "Fig. 4.6 M̃_X at φ_γ = π", "zero crossing at π", float(Mf[i_pi, 0]),
+            below(abs(Mf[i_pi, 0]) / mx_max, 0.01, "|M̃_X(π)| / max |M̃_X|", "a zero read off Fig. 4.6: 1 % of the "
+                                                                             "curve's amplitude"),
+            f"max |M̃_X| = {mx_max:.3f}, M̃_Y(π) = {Mf[i_pi, 1]:.3f}"),
+        Row(S, "Fig. 4.7 max |mean H̃| over φ_γ", "—", float(np.abs(Hf).max()), None),
+        Row(S, "§4.2.2 deviation share of mean vertical force (full model, max over φ_γ)", "maximally 0.2 %",
+            share["max_share_deviation"], below(share["max_share_deviation"], 0.0025, "max share",
+                                                "'maximally 0.2 %' has one digit: up to 0.25 %"),
+            "first order exactly 0; any share is O(γ₀²) (docs/steering.md)"),
+        Row(S, "Fig. 4.9 max |first-order yaw impulse J̃_X| (N = 1), inertial / aero", "comparable",
+            f"inertial {j_in:.3f}, aero {j_aero:.3f}", between(j_in / j_aero, 0.5, 2.0, "inertial / aero",
+                                                               "'comparable': within a factor 2")),
+        Row(S, "§4.2.6 body yaw rate, two wings π → 5π/4 / 3π/4, 1 wingbeat", 800.0, math.degrees(yaw["total"]),
+            Tol(rel=0.1, why="read off Fig. 4.11 at 'approximately 5π/4 / 3π/4'"),
+            "docs/steering.md: about 70–75 % of the seed's number", "deg/s"),
     ]
 
 
@@ -542,19 +635,26 @@ def table(results: list[StudyResult]) -> list[dict]:
 
 def write_report(results: list[StudyResult], ctx: Context) -> pathlib.Path:
     """Write ``REPRODUCTION.md`` and ``reproduction.json`` into ``ctx.out``; returns the .md path."""
+    counts = {}
+    for res in results:
+        for r in res.rows:
+            counts[r.status] = counts.get(r.status, 0) + 1
     lines = ["# flapopt reproduction of the seed", "",
              f"Generated by `flapopt reproduce{' --fast' if ctx.fast else ''}`. One row per seed claim; "
-             "`difference` = flapopt − seed for numbers. Status: agrees / differs (explained) / info (no seed "
-             "number) / slip (a misprint in the seed). Details: `docs/reproduction.md`.", "",
-             "| study | quantity | seed | flapopt | difference | status | explanation |",
-             "|---|---|---|---|---|---|---|"]
+             "`difference` = flapopt − seed for numbers. The verdict comes from the row's test: a tolerance on "
+             "a seed number (agrees if |Δ| is within it), a computed predicate for a qualitative claim, "
+             "`info` where the seed gives nothing to compare. Expected verdicts and details: "
+             "`docs/reproduction.md`.", "",
+             "Verdicts: " + ", ".join(f"{counts[k]} {k}" for k in sorted(counts)) + ".", "",
+             "| study | quantity | seed | flapopt | difference | test | why this test | verdict | explanation |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         if res.status != "ok":
-            lines.append(f"| {res.name} | (study {res.status}) | | | | {res.status} | {res.message} |")
+            lines.append(f"| {res.name} | (study {res.status}) | | | | | | {res.status} | {cell(res.message)} |")
         for r in res.rows:
-            q = r.quantity + (f" [{r.unit}]" if r.unit else "")
-            cells = [r.study, q, _fmt(r.seed), _fmt(r.flapopt), r.difference, r.status, r.explanation]
-            lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
+            cells = [r.study, quantity_label(r), fmt(r.seed), fmt(r.flapopt), r.difference, r.test, r.why,
+                     r.status, r.explanation]
+            lines.append("| " + " | ".join(cell(c) for c in cells) + " |")
     lines += ["", "| study | status | time (s) |", "|---|---|---|"]
     lines += [f"| {r.name} | {r.status} | {r.seconds:.1f} |" for r in results]
     figs = sorted(p.name for p in ctx.out.glob("*.png"))
