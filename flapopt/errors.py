@@ -1,8 +1,18 @@
-"""Input validation at the library boundary.
+"""Errors by kind, and input validation at the library boundary.
 
 Every user-facing constructor and command checks its inputs here, before CasADi or
 Ipopt see them, and raises :class:`InputError` with what is wrong, which parameter and
-what is allowed.
+what is allowed. Only bad input is an :class:`InputError` (the CLI: exit status 2). What
+goes wrong *after* the input was accepted has its own kind (the CLI: exit status 1):
+
+:class:`NoPeriodicSolution`
+    The physics has no (unique) periodic solution for these inputs, e.g. a wing at a
+    parametric resonance.
+:class:`SolverFailure`
+    A solve that had to converge did not (a failed solve inside a batch or a sweep is a
+    :class:`flapopt.ocp.Solution` with its status instead, never an exception).
+:class:`CompilerUnavailable`
+    Compiled kernels were requested explicitly (``compiled="required"``) and no C compiler works.
 """
 
 from __future__ import annotations
@@ -15,6 +25,30 @@ import numpy as np
 
 class InputError(ValueError):
     """Bad user input: the message names the parameter, the value and what is allowed."""
+
+
+class FlapoptRuntimeError(RuntimeError):
+    """Something that went wrong after the input was accepted (base of the kinds below)."""
+
+    kind = "runtime error"
+
+
+class NoPeriodicSolution(FlapoptRuntimeError):
+    """The physics has no unique periodic solution (e.g. a Floquet multiplier equals 1)."""
+
+    kind = "no periodic solution"
+
+
+class SolverFailure(FlapoptRuntimeError):
+    """A solve that had to converge did not."""
+
+    kind = "solver failure"
+
+
+class CompilerUnavailable(FlapoptRuntimeError):
+    """Compiled kernels were required and no working C compiler was found."""
+
+    kind = "no C compiler"
 
 
 def check_finite(name: str, value, *, allow_symbolic: bool = True):

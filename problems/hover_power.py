@@ -13,15 +13,14 @@ For batches (flapopt batch) the module exposes ``build_problem(**settings)``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import pathlib
 import statistics
 import sys
 
 import numpy as np
 
+from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
 from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search
 from flapopt.design.hover_sweeps import sweep_natural_frequency
@@ -29,27 +28,29 @@ from flapopt.ocp import Solution
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--starts", type=int, default=20, help="omega_1-free solves in the global search")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--intervals", type=int, default=40)
-    p.add_argument("--degree", type=int, default=3)
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--starts", type=int, default=20, help="omega_1-free solves in the global search (1..1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts (>= 0)")
+    p.add_argument("--intervals", type=int, default=40, help=f"collocation intervals (2..{MAX_INTERVALS})")
+    p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
     p.add_argument("--objective", default="rms", choices=["rms", "mean_positive", "peak"])
-    p.add_argument("--out", default="results/hover_power")
+    p.add_argument("--out", default="results/hover_power", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the figures and the omega_1 sweeps")
     p.add_argument("--compiled", action="store_true",
                    help="C-compiled NLP functions: ~2x faster solves; the first run compiles for minutes, then cached")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
-    if a.starts < 1 or a.intervals < 2 or not 1 <= a.degree <= 9:
-        p.error("need --starts >= 1, --intervals >= 2 and 1 <= --degree <= 9")
+    if not 1 <= a.starts <= 1000:
+        p.error(f"--starts must be an integer in 1..1000, got {a.starts}")
+    if a.seed < 0:
+        p.error(f"--seed must be >= 0, got {a.seed}")
+    check_intervals(p, a.intervals, a.degree)
     return a
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(args.out)
 
     # 1. the elastic-wing problem (Table 5.1 hawkmoth), built once
     elastic = HoverProblem(spec=HoverSpec(objective=args.objective), intervals=args.intervals,
@@ -156,4 +157,4 @@ def build_problem(**settings):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run(main))

@@ -18,7 +18,6 @@ computed on the way. Writes results/phase_transition/: summary.json and the figu
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import pathlib
@@ -42,37 +41,40 @@ from flapopt.analysis.transients import (
     two_wing_yaw_rate,
     yaw_rate_sweep,
 )
+from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
 from flapopt.design.phase_transition import PhaseTransitionProblem, TransitionSpec, summarise
 from flapopt.model.presets import bumblebee, fruitfly, hawkmoth_ch4
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--target-yaw-rate-deg-s", type=float, default=800.0)
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--target-yaw-rate-deg-s", type=float, default=800.0, help="body yaw rate to reach (0 < |.| <= 1e4)")
     p.add_argument("--torque-limit-Nm", type=float, default=None,
                    help="deviation actuator torque bound (default: peak torque of the seed's quintic)")
-    p.add_argument("--intervals", type=int, default=40)
-    p.add_argument("--degree", type=int, default=3)
-    p.add_argument("--phase-rate-bound-rad-s", type=float, default=None, help="|dphi/dt| bound (default omega/2)")
+    p.add_argument("--intervals", type=int, default=40, help=f"collocation intervals (2..{MAX_INTERVALS})")
+    p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
+    p.add_argument("--phase-rate-bound-rad-s", type=float, default=None,
+                   help="|dphi/dt| bound, finite and > 0 (default omega/2)")
     p.add_argument("--free-start", action="store_true", help="the start instant in the wingbeat is free")
-    p.add_argument("--out", default="results/phase_transition")
+    p.add_argument("--out", default="results/phase_transition", help="output directory")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-seed-studies", action="store_true", help="only the optimal-control problems")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
-    if a.intervals < 2 or not 1 <= a.degree <= 9:
-        p.error("need --intervals >= 2 and 1 <= --degree <= 9")
-    if a.torque_limit_Nm is not None and not a.torque_limit_Nm > 0:
-        p.error("--torque-limit-Nm must be > 0")
-    if not math.isfinite(a.target_yaw_rate_deg_s):
-        p.error("--target-yaw-rate-deg-s must be finite")
+    check_intervals(p, a.intervals, a.degree)
+    if a.torque_limit_Nm is not None and not (math.isfinite(a.torque_limit_Nm) and 0 < a.torque_limit_Nm <= 1.0):
+        p.error(f"--torque-limit-Nm must be finite and in (0, 1] N·m, got {a.torque_limit_Nm}")
+    if not (math.isfinite(a.target_yaw_rate_deg_s) and 0 < abs(a.target_yaw_rate_deg_s) <= 1e4):
+        p.error(f"--target-yaw-rate-deg-s must be finite with 0 < |value| <= 1e4, got {a.target_yaw_rate_deg_s}")
+    if a.phase_rate_bound_rad_s is not None and not (math.isfinite(a.phase_rate_bound_rad_s)
+                                                     and a.phase_rate_bound_rad_s > 0):
+        p.error(f"--phase-rate-bound-rad-s must be finite and > 0, got {a.phase_rate_bound_rad_s}")
     return a
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(args.out)
     common = {"phase_rate_bound": args.phase_rate_bound_rad_s, "free_start": args.free_start,
               "target_yaw_rate": math.radians(args.target_yaw_rate_deg_s)}
 
@@ -293,4 +295,4 @@ def plot_transitions(out, move, yaw, sol_a, sol_b, sol_bt, prof, T_q, limit):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run(main))

@@ -12,13 +12,12 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import pathlib
 
 import numpy as np
 
+from flapopt.cli._script import Parser, output_directory, run
 from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search
 from flapopt.design.hover_sweeps import pareto_bound, sweep_natural_frequency, sweep_parameter
@@ -26,12 +25,11 @@ from flapopt.model.presets import preset
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="results/trade_study")
+    ap = Parser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results/trade_study", help="output directory")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(args.out)
 
     # 1. hawkmoth: optimum, then sweeps along its branch
     moth = HoverProblem(ipopt_options={"ipopt.max_iter": 150})
@@ -93,4 +91,4 @@ def _plot(out, vs_w1, vs_f, front):
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run(main))

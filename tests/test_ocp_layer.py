@@ -275,3 +275,18 @@ def test_every_jacobian_and_hessian_row_and_column_stays_local_to_an_interval():
         return rows, cols, hcols
 
     assert widest(10) == widest(40)
+
+
+def test_compiled_falls_back_cleanly_without_a_compiler(tmp_path, monkeypatch):
+    from flapopt.errors import CompilerUnavailable
+
+    monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
+    monkeypatch.setenv("PATH", str(tmp_path))  # no cc, no gcc
+    monkeypatch.setenv("CC", "no-such-compiler")
+    ocp = oscillator()
+    with pytest.warns(RuntimeWarning, match="C compiler"):
+        nlp = ocp.transcribe(intervals=10, compiled=True)
+    assert nlp._library is None and "fallback" in nlp.compile_note
+    assert nlp.solve().success
+    with pytest.raises(CompilerUnavailable):
+        ocp.transcribe(intervals=10, compiled="required")

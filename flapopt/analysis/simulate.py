@@ -17,7 +17,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from flapopt.errors import InputError, check_positive
+from flapopt.errors import InputError, NoPeriodicSolution, check_positive
 from flapopt.model.kinematics import Kinematics
 from flapopt.model.wing_model import WingModel
 
@@ -96,7 +96,7 @@ def periodic_steady_state(model: WingModel, kinematics: Kinematics, *, omega_n=N
     Phi = np.asarray(Phi, float)
     A = np.eye(n2) - Phi
     if np.linalg.cond(A) > 1e12:
-        raise InputError("the wing is at a parametric resonance (a Floquet multiplier equals 1): "
+        raise NoPeriodicSolution("the wing is at a parametric resonance (a Floquet multiplier equals 1): "
                          "no unique periodic solution; change the natural frequency or add damping")
     x0 = np.linalg.solve(A, xp)
     return PeriodicSolution(x0, Phi, np.linalg.eigvals(Phi), T)

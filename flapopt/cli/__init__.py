@@ -14,7 +14,7 @@ import importlib
 import pkgutil
 import sys
 
-from flapopt.errors import InputError
+from flapopt.errors import FlapoptRuntimeError, InputError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -47,6 +47,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         sys.stderr.write(f"flapopt {args.command}: error: {exc}\n")
         return 2
+    except FlapoptRuntimeError as exc:  # accepted input, but the physics or the solver said no
+        sys.stderr.write(f"flapopt {args.command}: {exc.kind}: {exc}\n")
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -33,7 +33,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from flapopt.errors import InputError, check_choice
+from flapopt.errors import InputError, NoPeriodicSolution, check_choice
 from flapopt.model.constants import UP_INERTIAL, G
 from flapopt.model.kinematics import Fourier, Harmonic, Kinematics
 from flapopt.model.presets import Insect, hawkmoth_ch5
@@ -297,7 +297,7 @@ class HoverProblem:
         wn = omega1 * w0 / w0[0] if self.spec.optimise_natural_frequency else w0
         try:
             per = periodic_steady_state(self.model, kin, omega_n=wn, zeta=zeta)
-        except InputError:
+        except NoPeriodicSolution:
             return {}
 
         def x_of_t(tt):

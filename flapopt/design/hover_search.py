@@ -25,7 +25,7 @@ import numpy as np
 
 from flapopt.design.hover import HoverProblem, canonical_harmonic
 from flapopt.errors import check_choice
-from flapopt.ocp import Solution
+from flapopt.ocp import Solution, sweep
 
 
 @dataclasses.dataclass
@@ -91,27 +91,24 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
     t_start = time.perf_counter()
     pars = problem.parameters(**(parameters or {}))
     rng = np.random.default_rng(seed)
-    cands, sweep = [], []
+    cands, sweep_rows = [], []
     elastic = problem.n_modes > 0 and "natural_frequency" in problem.variable_names
     lo, hi = problem.spec.natural_frequency_bounds_hz
     grid = np.geomspace(min(hi, 500.0), max(lo, 20.0), 12) if grid_hz is None else np.asarray(grid_hz, float)
     polish_from = []
     if elastic:
-        prev, fails = None, 0
+        # continuation down the ω₁ grid with the kinematics re-optimised (ω₁ fixed), following the
+        # branch through unstable stretches too; two failures in a row end it (a parametric resonance below)
         w = problem.start(natural_frequency=2 * math.pi * grid[0], parameters=pars)
-        for f1 in grid:
-            if fails >= 2:  # the branch has ended (parametric resonance below): stop descending
-                break
-            res = problem.solve(w if prev is None else prev, parameters=pars, natural_frequency=2 * math.pi * f1,
-                                warm=prev, max_iter=max_iter)
-            fails = 0 if res.converged else fails + 1
+        branch = sweep(problem.nlp, "natural_frequency", 2 * math.pi * grid, start=w, how="fix",
+                       anchor=2 * math.pi * float(grid[0]), parameters=pars, refine=0, max_iter=max_iter,
+                       ok=lambda r: r.converged, max_failures=2)
+        for res in sorted(branch, key=lambda r: -r.sweep_value):
             mu = res.floquet_max_abs if res.converged else float("nan")
-            sweep.append({"natural_frequency_hz": float(f1), "objective": res.objective, "floquet": mu,
-                          "success": res.converged, "result": res})
-            if res.converged:
-                prev = res
+            sweep_rows.append({"natural_frequency_hz": res.sweep_value / 2 / math.pi, "objective": res.objective,
+                               "floquet": mu, "success": res.converged, "result": res})
         # stable interior local minima of the sweep, best first
-        ok = [s for s in sweep if s["success"] and s["floquet"] <= 1.0]
+        ok = [s for s in sweep_rows if s["success"] and s["floquet"] <= 1.0]
         for i, s in enumerate(ok):
             left = ok[i - 1]["objective"] if i > 0 else np.inf
             right = ok[i + 1]["objective"] if i + 1 < len(ok) else np.inf
@@ -123,7 +120,7 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
         res = problem.solve(r0, parameters=pars, max_iter=max_iter)
         cands.append(_record(res, "continuation"))
         n_done += 1
-    base = [s["result"] for s in sweep if s["success"]]
+    base = [s["result"] for s in sweep_rows if s["success"]]
     while n_done < starts or (not elastic and n_done < max(starts, 1)):
         if strategy == "seeded" and base:
             # kinematics of the continuation at a grid ω₁, perturbed; ω₁ released
@@ -154,5 +151,5 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
     at_best = sum(1 for x in stable
                   if best and abs(x["objective"] - best["objective"]) <= 1e-6 * abs(best["objective"]))
     return SearchResult(best=best["result"] if best else None, candidates=cands, optima=distinct_optima(cands),
-                        sweep=sweep, starts=len(cands), starts_converged=sum(x["success"] for x in cands),
+                        sweep=sweep_rows, starts=len(cands), starts_converged=sum(x["success"] for x in cands),
                         starts_at_best=at_best, wall_time_s=time.perf_counter() - t_start)

@@ -66,8 +66,9 @@ def sweep_natural_frequency(problem: HoverProblem, base: Solution, grid_hz, *, r
         raise InputError("sweep_natural_frequency needs an elastic wing with ω₁ optimised")
     lo, hi = (b / 2 / math.pi for b in (problem.ocp.declared("natural_frequency").lower[0],
                                         problem.ocp.declared("natural_frequency").upper[0]))
-    if grid.min() < lo or grid.max() > hi:
+    if grid.min() < lo * (1 - 1e-9) or grid.max() > hi * (1 + 1e-9):
         raise InputError(f"grid_hz must lie within the natural-frequency bounds [{lo:g}, {hi:g}] Hz")
+    grid = np.clip(grid, lo, hi)
     sols = sweep(problem.nlp, "natural_frequency", 2 * math.pi * grid, start=base, how="fix",
                  parameters=base.parameters)
     for sol in sols:

@@ -22,7 +22,7 @@ import tempfile
 
 import casadi as ca
 
-from flapopt.errors import InputError
+from flapopt.errors import CompilerUnavailable
 
 
 def cache_dir() -> pathlib.Path:
@@ -62,7 +62,7 @@ def compiled_library(make_solver, nlp: dict, *, flags: tuple[str, ...] = ("-O1",
     solver = make_solver()
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if cc is None:
-        raise InputError("compiled=True needs a C compiler (cc or gcc) on PATH; none found")
+        raise CompilerUnavailable("compiled kernels need a C compiler (cc or gcc) on PATH; none found")
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
         try:

@@ -26,7 +26,8 @@ def succeeded(result) -> bool:
 
 
 def continuation(step: Callable, values: Sequence[float], *, anchor: float | None = None, start=None,
-                 refine: int = 3, ok: Callable = succeeded) -> list[tuple[float, object]]:
+                 refine: int = 3, ok: Callable = succeeded,
+                 max_failures: int | None = None) -> list[tuple[float, object]]:
     """Solve at every value, marching outwards from ``anchor`` with warm starts.
 
     Parameters
@@ -45,6 +46,9 @@ def continuation(step: Callable, values: Sequence[float], *, anchor: float | Non
         bisections of the step; the intermediate results are not returned.
     ok : callable
         ``ok(result) -> bool``: whether a result is accepted as the next warm start.
+    max_failures : int, optional
+        Stop marching in a direction after this many consecutive failed values (the branch has
+        ended); the values not attempted are left out of the result.
 
     Returns
     -------
@@ -61,12 +65,17 @@ def continuation(step: Callable, values: Sequence[float], *, anchor: float | Non
     i0 = vals.index(anchor)
     for branch in (vals[i0 + 1:], vals[:i0][::-1]):
         prev_v, prev = anchor, first
+        fails = 0 if ok(out[anchor]) else 1
         for v in branch:
+            if max_failures is not None and fails >= max_failures:
+                break
             res = _step(step, prev_v, prev, v, refine, ok)
             out[v] = res
             if ok(res):
-                prev_v, prev = v, res
-    return [(v, out[v]) for v in vals]
+                prev_v, prev, fails = v, res, 0
+            else:
+                fails += 1
+    return [(v, out[v]) for v in vals if v in out]
 
 
 def _step(step, v0, r0, v1, refine, ok):
@@ -101,7 +110,7 @@ def _changes(nlp, name: str, how: str, value: float) -> dict:
 
 def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = None, anchor: float | None = None,
           parameters: dict | None = None, refine: int = 3, max_iter: int | None = None,
-          on_solution: Callable | None = None) -> list:
+          on_solution: Callable | None = None, ok: Callable = succeeded, max_failures: int | None = None) -> list:
     """Re-solve along ``values`` of a parameter (its value) or a variable (fixed, or bounded).
 
     Parameters
@@ -120,6 +129,8 @@ def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = N
         Other parameter values held for the whole sweep.
     on_solution : callable, optional
         ``on_solution(solution)`` after each solve (e.g. to add checks before acceptance).
+    ok, max_failures
+        As in :func:`continuation` (default: a solution is followed if it is a success).
 
     Returns
     -------
@@ -142,15 +153,17 @@ def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = N
     def step(v, warm):
         ch = _changes(nlp, name, how, v)
         pars = {**base, **ch.pop("parameters", {})}
-        sol = nlp.solve(parameters=pars or None, warm=warm, max_iter=max_iter, **ch) if warm is not None and \
-            warm.nlp is nlp and warm.lam_x is not None else nlp.solve(parameters=pars or None, guess=warm,
-                                                                      max_iter=max_iter, **ch)
+        if getattr(warm, "nlp", None) is nlp and warm.lam_x is not None:  # a solution of this NLP: primal–dual
+            sol = nlp.solve(parameters=pars or None, warm=warm, max_iter=max_iter, **ch)
+        else:  # a start vector, a solution of another grid, or nothing
+            sol = nlp.solve(parameters=pars or None, guess=warm, max_iter=max_iter, **ch)
         sol.sweep_value = float(v)
         if on_solution is not None:
             on_solution(sol)
         return sol
 
-    return [s for _, s in continuation(step, vals, anchor=anchor, start=start, refine=refine)]
+    return [s for _, s in continuation(step, vals, anchor=anchor, start=start, refine=refine, ok=ok,
+                                       max_failures=max_failures)]
 
 
 def epsilon_constraint(nlp, name: str, bounds: Sequence[float], *, start, sense: str = "abs",

@@ -25,6 +25,7 @@ instants (flapping wings reverse their stroke at T/4, 3T/4) use it to keep nodes
 from __future__ import annotations
 
 import time
+import warnings
 
 import casadi as ca
 import numpy as np
@@ -56,8 +57,10 @@ class Collocation:
         Grid shift, a fraction of one interval in [0, 1); periodic problems only.
     ipopt_options : dict, optional
         nlpsol / Ipopt options merged over :data:`IPOPT_DEFAULTS`.
-    compiled : bool
-        Evaluate the NLP from C compiled once per structure (:mod:`flapopt.ocp.compiled`).
+    compiled : bool or "required"
+        Evaluate the NLP from C compiled once per structure (:mod:`flapopt.ocp.compiled`); without a
+        working C compiler it falls back to the interpreted functions with a warning
+        (``"required"``: raise :class:`~flapopt.errors.CompilerUnavailable` instead).
     path_at_ends : bool
         Impose path constraints and control bounds also at t₀ (and t_f) where these are not
         collocation points, with the control polynomial extrapolated there (default). ``False``
@@ -86,10 +89,18 @@ class Collocation:
         self._layout()
         self._build()
         self._library = None
+        self.compile_note = None
         if compiled:
+            from flapopt.errors import CompilerUnavailable
             from flapopt.ocp.compiled import compiled_library
 
-            self._library = str(compiled_library(lambda: self._make_solver(warm=False), self._nlp))
+            try:
+                self._library = str(compiled_library(lambda: self._make_solver(warm=False), self._nlp))
+            except CompilerUnavailable as exc:
+                if compiled == "required":
+                    raise
+                self.compile_note = f"interpreted (fallback): {exc}"
+                warnings.warn(f"flapopt: {exc}; using the interpreted NLP functions", RuntimeWarning, stacklevel=2)
         self._solvers = {(False, None): self._make_solver(warm=False)}
         self.build_time = time.perf_counter() - t0
 
@@ -353,6 +364,13 @@ class Collocation:
                 ov = overrides[nm]
                 l = np.broadcast_to(np.asarray(-np.inf if ov[0] is None else ov[0], float), (dcl.size,)).copy()
                 u = np.broadcast_to(np.asarray(np.inf if ov[1] is None else ov[1], float), (dcl.size,)).copy()
+                slack = 1e-9 * np.maximum(1.0, np.abs(np.r_[dcl.lower, dcl.upper]))  # round-off of the caller
+                if np.any(np.isnan(l)) or np.any(np.isnan(u)) or np.any(l < dcl.lower - slack[:dcl.size]) or \
+                        np.any(u > dcl.upper + slack[dcl.size:]):
+                    rng = ", ".join(f"[{a:g}, {b:g}]" for a, b in zip(dcl.lower, dcl.upper, strict=True))
+                    raise InputError(f"bounds of {nm!r} for this solve must lie within its declared range {rng} "
+                                     f"{dcl.unit}, got {tuple(ov)!r}")
+                l, u = np.clip(l, dcl.lower, dcl.upper), np.clip(u, dcl.lower, dcl.upper)
             lo.append(l)
             hi.append(u)
         return (np.concatenate(lo), np.concatenate(hi)) if lo else (np.zeros(0), np.zeros(0))

@@ -30,7 +30,7 @@ import numpy as np
 from scipy import optimize
 
 from flapopt.analysis.simulate import integrate, periodic_steady_state
-from flapopt.errors import InputError
+from flapopt.errors import NoPeriodicSolution
 from flapopt.model.kinematics import Constant, Harmonic, Kinematics
 from flapopt.model.presets import G_MM2, TABLE_5_1_A1, hawkmoth_ch5
 from flapopt.model.wing import MassProperties
@@ -153,7 +153,7 @@ class NumericSolver:
         wn, z = [phi * self.omega], [self.zeta_modal(phi)]
         try:
             per = periodic_steady_state(self.model, self.kin, omega_n=wn, zeta=z)
-        except InputError:
+        except NoPeriodicSolution:
             return {"phi": phi, "ok": False}
         x = integrate(self.model, self.kin, per.x0, self.t, omega_n=wn, zeta=z)
         k = self._kin
