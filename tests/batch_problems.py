@@ -7,7 +7,11 @@ They follow the problem protocol of ``docs/batch.md``: a factory returns an obje
   starts, plus an ``inject`` parameter for failure injection: ``"raise"`` raises,
   ``"hang"`` sleeps forever, ``"exit"`` calls ``os._exit(3)``, ``"sigkill"`` kills its own
   process, ``"bad_result"`` returns a dict without the protocol keys, ``"sleep"`` sleeps
-  ``sleep_s`` before solving (slow cases).
+  ``sleep_s`` before solving (slow cases).  It uses the optional parts of the protocol:
+  ``parameter_info`` (b > 0, sleep_s >= 0, inject one of a list), ``validate`` (sleep_s
+  only with inject = "sleep") and ``default_time_limit_s`` (the fixed setting of that
+  name).  With the fixed setting ``log = PATH`` every solve appends one JSON line to PATH,
+  so tests can count how often each case was solved, by whom.
 * :func:`tilted_double_well` — two local minima; continuation keeps one branch.
 * :func:`circle_tradeoff` — a two-objective toy with an analytic Pareto front for the
   epsilon-constraint helper.
@@ -15,6 +19,7 @@ They follow the problem protocol of ``docs/batch.md``: a factory returns an obje
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import signal
@@ -36,11 +41,25 @@ def _result(solver, sol, t0, outputs=None) -> dict:
     }
 
 
+INJECT = ["none", "raise", "hang", "exit", "sigkill", "bad_result", "sleep"]
+
+
 class Rosenbrock:
     """Chained Rosenbrock ``sum b (x[i+1] - x[i]^2)^2 + (a - x[i])^2``, parameters a and b."""
 
-    def __init__(self, n: int = 2, max_iter_default: int = 3000) -> None:
+    parameter_info = {
+        "b": {"gt": 0, "doc": "curvature of the valley"},
+        "inject": {"choices": INJECT},
+        "sleep_s": {"ge": 0, "unit": "s"},
+        "max_cpu_time": {"gt": 0, "unit": "s"},
+    }
+
+    def __init__(self, n: int = 2, max_iter_default: int = 3000, default_time_limit_s: float | None = None,
+                 log: str | None = None) -> None:
         self.n = n
+        self.log = log
+        if default_time_limit_s is not None:
+            self.default_time_limit_s = default_time_limit_s
         _BUILDS[0] += 1
         x = ca.MX.sym("x", n)
         p = ca.MX.sym("p", 2)
@@ -49,6 +68,11 @@ class Rosenbrock:
         self._solvers: dict = {}
         self.parameters = {"a": 1.0, "b": 100.0, "inject": "none", "sleep_s": 0.0, "max_cpu_time": 1e6}
         self._max_iter_default = max_iter_default
+
+    def validate(self, params: dict) -> None:
+        """Refuse a sleep time without the sleep injection (it would be silently ignored)."""
+        if params.get("sleep_s", 0.0) > 0 and params.get("inject", "none") != "sleep":
+            raise ValueError(f"sleep_s = {params['sleep_s']!r} needs inject = 'sleep'")
 
     def builds_seen(self) -> int:
         """How many Rosenbrock problems this process has built (1 when the cache works)."""
@@ -62,6 +86,9 @@ class Rosenbrock:
 
     def solve(self, params, *, start, seed, max_iter=None, warm_start=None) -> dict:
         p = {**self.parameters, **params}
+        if self.log:
+            with open(self.log, "a", encoding="utf-8") as fh:  # one short append per solve
+                fh.write(json.dumps({"params": params, "start": start, "seed": seed, "pid": os.getpid()}) + "\n")
         inject = p["inject"]
         if inject == "raise":
             raise RuntimeError(f"injected failure (start {start})")
@@ -87,9 +114,9 @@ class Rosenbrock:
         return res
 
 
-def rosenbrock(n: int = 2) -> Rosenbrock:
+def rosenbrock(n: int = 2, default_time_limit_s: float | None = None, log: str | None = None) -> Rosenbrock:
     """Factory of the chained Rosenbrock problem in ``n`` variables."""
-    return Rosenbrock(n)
+    return Rosenbrock(n, default_time_limit_s=default_time_limit_s, log=log)
 
 
 build_problem = rosenbrock  # lets this file be used as a script reference too

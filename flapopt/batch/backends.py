@@ -13,7 +13,11 @@ limits and crashes are handled the same way everywhere:
   builds each problem once and reuses it.
 
 A backend has ``submit(key, task)``, ``next_result() -> (key, outcome)``, ``capacity``
-(a sensible number of cases in flight) and ``close()``.
+(a sensible number of cases in flight) and ``close()``.  A task may carry its own
+``time_limit_s`` / ``build_time_limit_s``, which override the backend's (the runner always
+sends them, so every case has a finite limit whatever backend object it is given).  An
+outcome of ``kind="fault"`` is a failure of the coordinator's own machinery, not of the
+case: the runner stops rather than record it.
 """
 
 from __future__ import annotations
@@ -24,7 +28,13 @@ import threading
 
 from flapopt.batch.worker import Sandbox
 
-__all__ = ["LocalBackend", "DaskBackend", "run_task_in_sandbox", "run_chunk_in_sandbox", "make_backend"]
+__all__ = ["LocalBackend", "DaskBackend", "run_task_in_sandbox", "run_chunk_in_sandbox", "make_backend",
+           "check_backend_options"]
+
+
+def _limits(task: dict, time_limit_s: float | None, build_time_limit_s: float) -> dict:
+    return {"time_limit_s": task.get("time_limit_s", time_limit_s),
+            "build_time_limit_s": task.get("build_time_limit_s", build_time_limit_s)}
 
 
 class LocalBackend:
@@ -66,10 +76,10 @@ class LocalBackend:
                     return
                 key, task = item
                 try:
-                    outcome = sandbox.run(task, **self._limits)
-                except Exception as exc:  # noqa: BLE001 - never lose a case
+                    outcome = sandbox.run(task, **_limits(task, **self._limits))
+                except Exception as exc:  # noqa: BLE001 - reported to the runner, which stops
                     sandbox.close()
-                    outcome = {"kind": "crashed", "error": f"dispatch failed: {type(exc).__name__}: {exc}"}
+                    outcome = {"kind": "fault", "error": f"dispatch failed: {type(exc).__name__}: {exc}"}
                 self._results.put((key, outcome))
         finally:
             sandbox.close()
@@ -120,7 +130,7 @@ def run_task_in_sandbox(task: dict, time_limit_s: float | None, build_time_limit
     sandbox = getattr(_local, "sandbox", None)
     if sandbox is None:
         sandbox = _local.sandbox = Sandbox(f"dask-{threading.get_ident() % 100000}")
-    return sandbox.run(task, time_limit_s=time_limit_s, build_time_limit_s=build_time_limit_s)
+    return sandbox.run(task, **_limits(task, time_limit_s, build_time_limit_s))
 
 
 #: Dask settings of the embedded LocalCluster: no statistical profiler (a 10 ms stack
@@ -181,10 +191,12 @@ class DaskBackend:
         if scheduler:
             try:
                 self._client = Client(scheduler, timeout="20s")
-            except (OSError, TimeoutError) as exc:
+            except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError, ... all mean "cannot"
                 from flapopt.errors import InputError
 
-                raise InputError(f"cannot connect to Dask scheduler {scheduler!r}: {exc}") from exc
+                text = " ".join(str(exc).split())
+                raise InputError(f"cannot connect to Dask scheduler {scheduler!r} (--scheduler): "
+                                 f"{type(exc).__name__}: {text}") from exc
         else:
             import dask
 
@@ -307,14 +319,57 @@ def make_backend(*, workers: int | None = None, dask_local: int | None = None, s
     -------
     LocalBackend or DaskBackend
     """
+    check_backend_options(workers=workers, dask_local=dask_local, scheduler=scheduler)
+    limits = {"time_limit_s": time_limit_s, "build_time_limit_s": build_time_limit_s}
+    if scheduler is not None or dask_local is not None:
+        return DaskBackend(scheduler=scheduler, local_workers=dask_local, **limits)
+    return LocalBackend(workers, **limits)
+
+
+def check_backend_options(*, workers: int | None = None, dask_local: int | None = None,
+                          scheduler: str | None = None) -> None:
+    """Check the backend options without starting anything.
+
+    Parameters
+    ----------
+    workers, dask_local : int, optional
+        Pool sizes; integers >= 1.
+    scheduler : str, optional
+        A Dask scheduler address, ``tcp://HOST:PORT`` (or ``tls://``, ``ws://``, ...,
+        or ``HOST:PORT``); only its syntax is checked here.
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        If more than one backend is chosen or a value is malformed.
+    """
     from flapopt.errors import InputError
 
     if sum(v is not None for v in (workers, dask_local, scheduler)) > 1:
         raise InputError("give only one of --workers, --dask-local and --scheduler")
     for name, value in (("--workers", workers), ("--dask-local", dask_local)):
-        if value is not None and value < 1:
-            raise InputError(f"{name} must be >= 1, got {value}")
-    limits = {"time_limit_s": time_limit_s, "build_time_limit_s": build_time_limit_s}
-    if scheduler is not None or dask_local is not None:
-        return DaskBackend(scheduler=scheduler, local_workers=dask_local, **limits)
-    return LocalBackend(workers, **limits)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise InputError(f"{name} must be an integer >= 1, got {value!r}")
+    if scheduler is None:
+        return
+    problem = _address_problem(scheduler) if isinstance(scheduler, str) else "not a string"
+    if problem:
+        raise InputError(f"--scheduler {scheduler!r} is not a Dask scheduler address ({problem}); "
+                         f"expected tcp://HOST:PORT")
+
+
+def _address_problem(address: str) -> str | None:
+    """Return what is wrong with a Dask address, or None (uses Dask's own parser)."""
+    from distributed.comm import registry
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(address.strip())
+        registry.get_backend(scheme)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            host, port = parse_host_port(location)
+            if not host or not 0 < int(port) < 65536:
+                return "need a host name and a port 1-65535"
+    except (ValueError, TypeError, ImportError) as exc:
+        return " ".join(str(exc).split())
+    return None

@@ -23,6 +23,7 @@ constant solve parameters, a sweep and a number of starts per sweep point::
     [run]                                    # execution only; does not change case hashes
     time_limit_s = 60
     retries = 2
+    lease_s = 60
 
 ``random`` and ``lhs`` sweeps take ``samples`` (and an optional ``seed``) and give each
 parameter as ``{low = ..., high = ..., log = false}``; a ``list`` sweep gives the points
@@ -47,10 +48,11 @@ from typing import Any
 
 from flapopt.errors import InputError
 
-__all__ = ["Case", "BatchSpec", "RunOptions", "load_spec", "parse_spec", "case_hash", "canonical_json"]
+__all__ = ["Case", "BatchSpec", "RunOptions", "load_spec", "parse_spec", "case_hash", "canonical_json",
+           "parameter_rules", "check_value", "describe_rule", "check_seconds", "PARAMETER_TYPES"]
 
 _TOP_KEYS = {"problem", "name", "description", "starts", "seed", "max_iter", "fixed", "params", "sweep", "run"}
-_RUN_KEYS = {"time_limit_s", "build_time_limit_s", "retries"}
+_RUN_KEYS = {"time_limit_s", "build_time_limit_s", "retries", "lease_s"}
 _METHODS = ("grid", "list", "random", "lhs")
 
 
@@ -62,16 +64,22 @@ class RunOptions:
     ----------
     time_limit_s : float or None
         Wall-clock limit of one solve; the runner kills the worker that exceeds it.
+        None: the problem's ``default_time_limit_s``, else the runner's default.
     build_time_limit_s : float
         Wall-clock limit of building the problem once in a worker.
     retries : int
         How many times a case whose worker died is retried before it is recorded as
         ``"crashed"``.
+    lease_s : float
+        How long a runner's claim on a case lasts without renewal (renewed every
+        ``lease_s / 3`` while the case runs); a case of a runner that died is taken over
+        after this long (at once if the runner was on this machine).
     """
 
     time_limit_s: float | None = None
     build_time_limit_s: float = 600.0
     retries: int = 2
+    lease_s: float = 60.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,6 +249,9 @@ def load_spec(path: str | Path) -> BatchSpec:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"cannot read spec {str(path)!r}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise InputError(f"spec {str(path)!r} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
+                         f"{exc.start}); TOML files must be UTF-8") from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -316,14 +327,28 @@ def _run_options(run: dict) -> RunOptions:
     if unknown:
         raise InputError(f"unknown [run] key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(_RUN_KEYS))}")
     limit = run.get("time_limit_s")
-    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int | float) or not limit > 0):
-        raise InputError(f"[run] time_limit_s must be a number > 0, got {limit!r}")
-    build = run.get("build_time_limit_s", 600.0)
-    if isinstance(build, bool) or not isinstance(build, int | float) or not build > 0:
-        raise InputError(f"[run] build_time_limit_s must be a number > 0, got {build!r}")
+    if limit is not None:
+        limit = check_seconds("[run] time_limit_s", limit)
+    build = check_seconds("[run] build_time_limit_s", run.get("build_time_limit_s", 600.0))
+    lease = check_seconds("[run] lease_s", run.get("lease_s", 60.0), minimum=1.0)
     retries = _int(run, "retries", 2, minimum=0)
-    return RunOptions(time_limit_s=None if limit is None else float(limit), build_time_limit_s=float(build),
-                      retries=retries)
+    return RunOptions(time_limit_s=limit, build_time_limit_s=build, retries=retries, lease_s=lease)
+
+
+def check_seconds(name: str, value, *, minimum: float = 0.0) -> float:
+    """Return ``value`` as float if it is a finite number of seconds > 0 (>= ``minimum`` if given).
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        Naming ``name``, the value and what is allowed.
+    """
+    ok = (not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+          and (value >= minimum if minimum > 0 else value > 0))
+    if not ok:
+        bound = f">= {minimum:g}" if minimum > 0 else "> 0"
+        raise InputError(f"{name} must be a finite number of seconds {bound}, got {value!r}")
+    return float(value)
 
 
 def _expand_sweep(sweep: dict, base_seed: int) -> list[dict]:
@@ -420,3 +445,116 @@ def _check_json(where: str, value) -> bool:
     except (TypeError, ValueError) as exc:
         raise InputError(f"{where} must hold finite numbers, strings, booleans or lists: {exc}") from exc
     return True
+
+
+# -- parameter values ---------------------------------------------------------------------------
+#: Types a problem may declare in ``parameter_info`` (see :func:`parameter_rules`).
+PARAMETER_TYPES = ("number", "integer", "string", "boolean", "list", "table", "any")
+_RULE_KEYS = {"type", "gt", "ge", "lt", "le", "choices", "doc", "unit"}
+
+
+def _type_of(default) -> str:
+    if isinstance(default, bool):
+        return "boolean"
+    if isinstance(default, int):
+        return "integer"
+    if isinstance(default, float):
+        return "number"
+    if isinstance(default, str):
+        return "string"
+    if isinstance(default, list | tuple):
+        return "list"
+    if isinstance(default, dict):
+        return "table"
+    return "any"  # None or an object: only a declared rule can say what is allowed
+
+
+def parameter_rules(defaults: dict, info=None, *, problem: str = "problem") -> dict[str, dict]:
+    """Combine the type implied by each default with the problem's declared ``parameter_info``.
+
+    Parameters
+    ----------
+    defaults : dict
+        The problem's ``parameters`` (name -> default).
+    info : dict, optional
+        The problem's ``parameter_info``: name -> rule with any of ``type`` (one of
+        :data:`PARAMETER_TYPES`), ``gt``, ``ge``, ``lt``, ``le`` (bounds of a number),
+        ``choices`` (list of allowed values), ``doc`` and ``unit`` (text for messages).
+    problem : str
+        The problem reference, for messages.
+
+    Returns
+    -------
+    dict
+        name -> rule (with ``type`` always set).
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        If ``parameter_info`` is malformed or names an unknown parameter.
+    """
+    where = f"problem {problem!r}: parameter_info"
+    info = {} if info is None else info
+    if not isinstance(info, dict):
+        raise InputError(f"{where} must be a dict name -> rule, got {type(info).__name__}")
+    unknown = sorted(set(info) - set(defaults))
+    if unknown:
+        raise InputError(f"{where} names unknown parameter(s) {', '.join(unknown)}; parameters: "
+                         f"{', '.join(sorted(defaults)) or '(none)'}")
+    rules = {}
+    for name, default in defaults.items():
+        declared = info.get(name) or {}
+        if not isinstance(declared, dict) or set(declared) - _RULE_KEYS:
+            raise InputError(f"{where}[{name!r}] must be a dict with keys among {', '.join(sorted(_RULE_KEYS))}, "
+                             f"got {declared!r}")
+        rule = {"type": _type_of(default), **declared}
+        if rule["type"] not in PARAMETER_TYPES:
+            raise InputError(f"{where}[{name!r}] type must be one of {', '.join(PARAMETER_TYPES)}, "
+                             f"got {rule['type']!r}")
+        for key in ("gt", "ge", "lt", "le"):
+            bound = rule.get(key)
+            if bound is not None and (isinstance(bound, bool) or not isinstance(bound, int | float)):
+                raise InputError(f"{where}[{name!r}] {key} must be a number, got {bound!r}")
+        if "choices" in rule and not isinstance(rule["choices"], list | tuple):
+            raise InputError(f"{where}[{name!r}] choices must be a list, got {rule['choices']!r}")
+        rules[name] = rule
+    return rules
+
+
+def describe_rule(rule: dict) -> str:
+    """Say in words what a rule allows, e.g. ``"a finite number > 0 and <= 500"``."""
+    kind = rule.get("type", "any")
+    text = {"number": "a finite number", "integer": "an integer", "string": "a string", "boolean": "true or false",
+            "list": "a list", "table": "a table", "any": "any value"}.get(kind, kind)
+    bounds = [f"{op} {rule[key]:g}" for key, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+              if rule.get(key) is not None]
+    if bounds:
+        text += " " + " and ".join(bounds)
+    if "choices" in rule:
+        text = "one of " + ", ".join(repr(c) for c in rule["choices"])
+    if rule.get("unit"):
+        text += f" ({rule['unit']})"
+    return text
+
+
+def check_value(value, rule: dict) -> bool:
+    """Return True if ``value`` satisfies ``rule`` (see :func:`parameter_rules`)."""
+    kind = rule.get("type", "any")
+    if kind in ("number", "integer"):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            return False
+        if kind == "integer" and not isinstance(value, int):
+            return False
+        for key, ok in (("gt", lambda b: value > b), ("ge", lambda b: value >= b), ("lt", lambda b: value < b),
+                        ("le", lambda b: value <= b)):
+            if rule.get(key) is not None and not ok(rule[key]):
+                return False
+    elif kind == "string" and not isinstance(value, str):
+        return False
+    elif kind == "boolean" and not isinstance(value, bool):
+        return False
+    elif kind == "list" and not isinstance(value, list):
+        return False
+    elif kind == "table" and not isinstance(value, dict):
+        return False
+    return "choices" not in rule or value in list(rule["choices"])

@@ -8,6 +8,11 @@ Examples
     flapopt batch spec.toml --store s.sqlite --dask-local 4
     flapopt batch spec.toml --store s.sqlite --scheduler tcp://10.0.0.5:8786
     flapopt batch spec.toml --dry-run --json
+
+Exit status: 0 when the batch ran (failed cases are results, counted in the summary); 2 on
+bad input (spec, option, store path), with one line on stderr; 1 when the run had to stop
+(store removed, replaced or full, dispatch fault), also with one line: the cases stored
+before are kept and a rerun resumes.
 """
 
 from __future__ import annotations
@@ -28,7 +33,9 @@ def register(subparsers) -> None:
     where.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: CPU count)")
     where.add_argument("--dask-local", type=int, metavar="N", help="run on an embedded Dask LocalCluster of N workers")
     where.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask scheduler (tcp://host:8786)")
-    p.add_argument("--time-limit-s", type=float, metavar="S", help="wall-clock limit per solve (worker is killed)")
+    p.add_argument("--time-limit-s", type=float, metavar="S",
+                   help="wall-clock limit per solve, finite, > 0 (worker is killed; default: [run] time_limit_s, "
+                        "else the problem's default_time_limit_s, else 3600)")
     p.add_argument("--retries", type=int, metavar="K", help="retries of a case whose worker died (default 2)")
     p.add_argument("--max-cases", type=int, metavar="N", help="run at most N pending cases (resume later)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -39,30 +46,33 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     """Handle ``flapopt batch``; return the exit status."""
-    from flapopt.batch.runner import check_problem, format_summary, plan, run_batch
+    from flapopt.batch.runner import BatchFault, format_summary, plan, run_batch
     from flapopt.batch.spec import load_spec
+    from flapopt.batch.store import StoreError
 
     spec = load_spec(args.spec)
+    options = {"workers": args.workers, "dask_local": args.dask_local, "scheduler": args.scheduler,
+               "time_limit_s": args.time_limit_s, "retries": args.retries, "max_cases": args.max_cases}
     if args.dry_run:
-        check_problem(spec)
-        info = plan(spec, args.store)
+        info = plan(spec, args.store, **options)
         if args.json:
             print(json.dumps(info))
         else:
+            leased = f", {info['leased']} leased by other runners" if info["leased"] else ""
             print(f"{info['cases']} cases ({info['points']} sweep points x {info['starts']} starts) "
-                  f"of {info['problem']}; {info['done']} already stored, {info['pending']} pending")
+                  f"of {info['problem']}; {info['done']} already stored, {info['pending']} pending{leased}; "
+                  f"time limit {info['time_limit_s']:g} s per solve ({info['time_limit_source']})")
         return 0
     if not args.store:
         raise InputError("--store STORE.sqlite is required (or use --dry-run)")
-    if args.time_limit_s is not None and not args.time_limit_s > 0:
-        raise InputError(f"--time-limit-s must be > 0, got {args.time_limit_s:g}")
     try:
-        summary = run_batch(spec, args.store, workers=args.workers, dask_local=args.dask_local,
-                            scheduler=args.scheduler, time_limit_s=args.time_limit_s, retries=args.retries,
-                            progress=not args.no_progress, max_cases=args.max_cases)
+        summary = run_batch(spec, args.store, progress=not args.no_progress, **options)
     except KeyboardInterrupt:
         sys.stderr.write("flapopt batch: interrupted; finished cases are stored, rerun to resume\n")
         return 130
+    except (StoreError, BatchFault) as exc:  # the run had to stop: a runtime fault, not bad input
+        sys.stderr.write(f"flapopt batch: error: {' '.join(str(exc).split())}\n")
+        return 1
     if args.json:
         print(json.dumps({"store": args.store, **summary.to_dict()}))
     else:
