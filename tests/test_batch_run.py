@@ -157,9 +157,16 @@ def test_sigkill_mid_run_then_resume_stores_every_case_exactly_once(tmp_path):
     time.sleep(0.5)  # the sandboxes die with their coordinator (no orphans left solving)
     for pid in pids:
         assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
+    with ResultsStore(store, readonly=True) as db:  # the dead runner still holds unexpired leases ...
+        dead = [lease for lease in db.leases() if lease["owner"].split("|")[2] == str(proc.pid)]
+        stored = db.done()
+    assert dead and all(lease["expires"] > time.time() + 30 for lease in dead)
+    assert not any(lease["live"] for lease in dead)  # ... but it is known to be dead: this host, pid gone
+    unfinished = [lease for lease in dead if lease["case"] not in stored]
 
     summary = run_batch(spec, store, workers=2, progress=False)
     assert summary.skipped == before and summary.ran == total - before
+    assert summary.taken_over == len(unfinished)  # taken over at once, not after the 60 s lease
     with sqlite3.connect(store) as db:
         hashes = [h for (h,) in db.execute("SELECT case_hash FROM results")]
     assert len(hashes) == total and set(hashes) == {c.hash for c in load_spec(spec).cases()}

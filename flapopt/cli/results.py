@@ -8,6 +8,12 @@ Examples
     flapopt results results/hover.sqlite --csv hover.csv
     flapopt results results/hover.sqlite --json          # {"rows": [{"case": ..., "status": ...}, ...]}
     flapopt results results/hover.sqlite --plot objective --param omega1 --out p.png
+
+Exit status 2 with one line on stderr on bad input: a store path that is missing, a folder
+or not a flapopt store; a ``--csv`` / ``--out`` path in a missing folder or onto a folder;
+an ``--out`` suffix that is not an image format; an unknown ``--param`` / ``--x`` /
+``--y``; nothing to plot.  Files are written whole or not at all (temporary file, then
+rename).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import csv
 import json
 import os
 import sys
+from pathlib import Path
 
 from flapopt.errors import InputError
 
@@ -40,23 +47,71 @@ def register(subparsers) -> None:
     p.set_defaults(handler=run)
 
 
+def _check_output(option: str, path: str) -> Path:
+    """Refuse an output path onto a folder or into a missing folder, before any work."""
+    out = Path(path)
+    if out.is_dir():
+        raise InputError(f"{option} {path!r} is a folder; give a file name")
+    parent = out.parent
+    if not parent.exists():
+        raise InputError(f"{option} {path!r}: folder {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        raise InputError(f"{option} {path!r}: {str(parent)!r} is a file, not a folder")
+    return out
+
+
+def _write_atomically(option: str, out: Path, write) -> None:
+    """Call ``write(tmp_path)`` and rename the result onto ``out``: no half-written file is left."""
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp{out.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, out)
+    except OSError as exc:
+        raise InputError(f"cannot write {option} {str(out)!r}: {exc.strerror or exc}") from exc
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _image_formats() -> set[str]:
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return set(FigureCanvasBase.get_supported_filetypes())
+
+
 def run(args) -> int:
     """Handle ``flapopt results``; return the exit status."""
-    from flapopt.batch.store import ResultsStore, flatten_row
+    from flapopt.batch.store import ROW_FIELDS, ResultsStore, flatten_row
 
+    csv_out = _check_output("--csv", args.csv) if args.csv else None
+    if args.plot:
+        if not args.out:
+            raise InputError("--plot needs --out FILE.png")
+        out = _check_output("--out", args.out)
+        formats = _image_formats()
+        if out.suffix.lower().lstrip(".") not in formats:
+            raise InputError(f"--out {args.out!r} must end in an image format: {', '.join(sorted(formats))}")
+        if args.plot == "objective" and not args.param:
+            raise InputError("--plot objective needs --param NAME")
+        if args.plot == "pareto" and not (args.x_key and args.y_key):
+            raise InputError("--plot pareto needs --x and --y (objective or outputs.NAME)")
     with ResultsStore(args.store, readonly=True) as db:
         rows = db.rows(with_x=args.with_x or bool(args.plot), status=args.status)
     if args.plot:
         return _plot(args, rows)
-    if args.csv:
+    if csv_out is not None:
         flat = [flatten_row(r) for r in rows]
-        fields: list[str] = []
+        fields: list[str] = [] if flat else [f for f in ROW_FIELDS if f not in ("params", "outputs", "fixed", "x")]
         for r in flat:
             fields.extend(k for k in r if k not in fields)
-        with open(args.csv, "w", newline="", encoding="utf-8") as fh:
-            writer = csv.DictWriter(fh, fieldnames=fields)
-            writer.writeheader()
-            writer.writerows(flat)
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "w", newline="", encoding="utf-8") as fh:
+                writer = csv.DictWriter(fh, fieldnames=fields)
+                writer.writeheader()
+                writer.writerows(flat)
+
+        _write_atomically("--csv", csv_out, write)
         if not args.json:
             sys.stderr.write(f"wrote {len(flat)} rows to {args.csv}\n")
     try:
@@ -82,23 +137,33 @@ def _table(rows: list[dict]) -> None:
 
 
 def _plot(args, rows: list[dict]) -> int:
-    if not args.out:
-        raise InputError("--plot needs --out FILE.png")
+    if not rows:
+        which = f" with status {args.status!r}" if args.status else ""
+        raise InputError(f"nothing to plot: store {args.store!r} has no cases{which}")
     import matplotlib
 
     matplotlib.use("Agg")
     from flapopt.plotting import batch as plots
 
+    def option(name: str, value):  # put the option's name in front of the plot's message
+        try:
+            return plots.check_param(rows, value) if name == "--param" else plots.check_key(rows, value)
+        except InputError as exc:
+            raise InputError(f"{name}: {exc}") from None
+
     if args.plot == "objective":
-        if not args.param:
-            raise InputError("--plot objective needs --param NAME")
+        option("--param", args.param)
         ax = plots.plot_objective_vs(rows, args.param)
     elif args.plot == "pareto":
-        if not (args.x_key and args.y_key):
-            raise InputError("--plot pareto needs --x and --y (objective or outputs.NAME)")
+        option("--x", args.x_key)
+        option("--y", args.y_key)
         ax = plots.plot_pareto(rows, args.x_key, args.y_key)
     else:
+        if args.param:
+            option("--param", args.param)
         ax = plots.plot_multistart(rows, group_by=args.param)
-    ax.figure.savefig(args.out, dpi=120, bbox_inches="tight")
+    out = Path(args.out)
+    _write_atomically("--out", out, lambda tmp: ax.figure.savefig(tmp, dpi=120, bbox_inches="tight",
+                                                                  format=out.suffix.lower().lstrip(".")))
     sys.stderr.write(f"wrote {args.out}\n")
     return 0

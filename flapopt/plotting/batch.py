@@ -7,6 +7,8 @@
   ``group_by`` is given), which shows how many starts reach the best local optimum.
 
 Every function takes a store path or a list of rows and returns the matplotlib ``Axes``.
+Nothing to plot (no rows) and a key or parameter that no row has are
+:class:`~flapopt.errors.InputError`, raised before a figure is made.
 """
 
 from __future__ import annotations
@@ -16,8 +18,9 @@ from collections import defaultdict
 from pathlib import Path
 
 from flapopt.batch.trade import get_value, pareto_filter
+from flapopt.errors import InputError
 
-__all__ = ["plot_objective_vs", "plot_pareto", "plot_multistart"]
+__all__ = ["plot_objective_vs", "plot_pareto", "plot_multistart", "check_key", "check_param"]
 
 
 def _rows(source) -> list[dict]:
@@ -27,6 +30,57 @@ def _rows(source) -> list[dict]:
         with ResultsStore(source, readonly=True) as db:
             return db.rows(with_x=False)
     return list(source)
+
+
+def _require_rows(rows: list[dict]) -> None:
+    if not rows:
+        raise InputError("nothing to plot: there are no cases")
+
+
+def check_key(rows: list[dict], key: str) -> None:
+    """Refuse a key that no row has.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Store rows.
+    key : str
+        ``objective``, ``iterations``, ``solve_time_s``, ``start``, ``params.NAME``,
+        ``outputs.NAME`` or a bare NAME (see :func:`flapopt.batch.trade.get_value`).
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        Listing the keys the rows have.
+    """
+    known = {"objective", "iterations", "solve_time_s", "start"}
+    for r in rows:
+        known |= {f"params.{k}" for k in r.get("params") or {}} | {f"outputs.{k}" for k in r.get("outputs") or {}}
+    group, dot, _ = key.partition(".")
+    bare = not (dot and group in ("params", "outputs"))
+    if key in known or (bare and (f"params.{key}" in known or f"outputs.{key}" in known)):
+        return
+    raise InputError(f"unknown key {key!r}; the cases have: {', '.join(sorted(known))}")
+
+
+def check_param(rows: list[dict], param: str) -> None:
+    """Refuse a parameter name that no row has (message lists those they have).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Store rows.
+    param : str
+        A parameter name.
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        If no row has ``param`` in its ``params``.
+    """
+    names = sorted({k for r in rows for k in (r.get("params") or {})})
+    if param not in names:
+        raise InputError(f"unknown parameter {param!r}; the cases have parameter(s): {', '.join(names) or '(none)'}")
 
 
 def _axes(ax):
@@ -65,8 +119,16 @@ def plot_objective_vs(source, param: str, *, key: str = "objective", ax=None):
     Returns
     -------
     matplotlib.axes.Axes
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        If there are no rows, or a key or parameter is in none of them.
     """
     rows = _rows(source)
+    _require_rows(rows)
+    check_param(rows, param)
+    check_key(rows, key)
     ax = _axes(ax)
     ok = [(get_value(r, f"params.{param}"), get_value(r, key)) for r in rows if r.get("success")]
     ok = [(p, v) for p, v in ok if _num(p) and _num(v)]
@@ -107,8 +169,16 @@ def plot_pareto(source, x_key: str, y_key: str, *, sense: tuple[str, str] = ("mi
     Returns
     -------
     matplotlib.axes.Axes
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        If there are no rows, or a key or parameter is in none of them.
     """
     rows = _rows(source)
+    _require_rows(rows)
+    check_key(rows, x_key)
+    check_key(rows, y_key)
     ax = _axes(ax)
     pts = [(get_value(r, x_key), get_value(r, y_key)) for r in rows if r.get("success")]
     pts = [(x, y) for x, y in pts if _num(x) and _num(y)]
@@ -146,8 +216,17 @@ def plot_multistart(source, *, group_by: str | None = None, key: str = "objectiv
     Returns
     -------
     matplotlib.axes.Axes
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        If there are no rows, or a key or parameter is in none of them.
     """
     rows = _rows(source)
+    _require_rows(rows)
+    check_key(rows, key)
+    if group_by is not None:
+        check_param(rows, group_by)
     ax = _axes(ax)
     values = [(r, get_value(r, key)) for r in rows if r.get("success")]
     values = [(r, v) for r, v in values if _num(v)]
