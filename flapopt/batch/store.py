@@ -206,7 +206,10 @@ def _identify(db: sqlite3.Connection, path: Path) -> str:
         version = db.execute("PRAGMA user_version").fetchone()[0]
         tables = sorted(n for (n,) in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'"))
     except sqlite3.DatabaseError as exc:
-        raise InputError(f"{str(path)!r} is not a flapopt results store: {_one_line(exc)}") from exc
+        if getattr(exc, "sqlite_errorname", "") in ("SQLITE_NOTADB", "SQLITE_CORRUPT"):
+            raise InputError(f"{str(path)!r} is not a flapopt results store: {_one_line(exc)}") from exc
+        # cannot open, read-only folder, locked, I/O error: a problem of the path, not the file's kind
+        raise InputError(f"cannot open results store {str(path)!r}: {_one_line(exc)}") from exc
     if app == APPLICATION_ID:
         if version > SCHEMA_VERSION:
             raise InputError(f"results store {str(path)!r} has schema version {version}, written by a newer "

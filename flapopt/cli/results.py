@@ -73,10 +73,14 @@ def _write_atomically(option: str, out: Path, write) -> None:
             tmp.unlink()
 
 
+_IMAGES = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+
+
 def _image_formats() -> set[str]:
+    """Image formats this matplotlib can save (not its raw pixel buffers or LaTeX pgf)."""
     from matplotlib.backend_bases import FigureCanvasBase
 
-    return set(FigureCanvasBase.get_supported_filetypes())
+    return set(_IMAGES) & set(FigureCanvasBase.get_supported_filetypes())
 
 
 def run(args) -> int:
