@@ -12,9 +12,9 @@ stores their results); no lower layer imports it.  Submodules, one concept each:
 :mod:`~flapopt.batch.backends`
     Local process pool and Dask distributed backends.
 :mod:`~flapopt.batch.runner`
-    The coordinator: resume, retries, progress, summary.
+    The coordinator: validation of every case, leases, resume, retries, progress, summary.
 :mod:`~flapopt.batch.store`
-    The SQLite results store and its export.
+    The SQLite results store (identity checks, leases for several runners) and its export.
 :mod:`~flapopt.batch.trade`
     Continuation sweeps and epsilon-constraint Pareto fronts.
 :mod:`~flapopt.plotting.batch`
@@ -25,9 +25,9 @@ See ``docs/batch.md``.
 
 from __future__ import annotations
 
-from flapopt.batch.runner import BatchSummary, format_summary, plan, run_batch
+from flapopt.batch.runner import BatchFault, BatchSummary, format_summary, plan, prepare, run_batch
 from flapopt.batch.spec import BatchSpec, Case, load_spec, parse_spec
-from flapopt.batch.store import ResultsStore, load_results
+from flapopt.batch.store import ResultsStore, StoreError, load_results
 
-__all__ = ["BatchSpec", "BatchSummary", "Case", "ResultsStore", "format_summary", "load_results", "load_spec",
-           "parse_spec", "plan", "run_batch"]
+__all__ = ["BatchFault", "BatchSpec", "BatchSummary", "Case", "ResultsStore", "StoreError", "format_summary",
+           "load_results", "load_spec", "parse_spec", "plan", "prepare", "run_batch"]

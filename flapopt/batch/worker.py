@@ -200,7 +200,10 @@ class Sandbox:
             return {"kind": "timeout", "error": f"{phase} exceeded {limit:g} s; worker killed",
                     "wall_time_s": wall, "worker": worker, "versions": self.info}
         if msg is None:
-            code = self._proc.wait(timeout=10) if self._proc is not None else None
+            try:
+                code = self._proc.wait(timeout=10) if self._proc is not None else None
+            except subprocess.TimeoutExpired:  # pipe closed but still running: a dead worker all the same
+                code = None
             self.close()
             return {"kind": "crashed", "error": f"worker process died (exit code {code})",
                     "wall_time_s": wall, "worker": worker, "versions": self.info}
