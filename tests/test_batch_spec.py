@@ -96,3 +96,44 @@ def test_malformed_toml_names_the_file(tmp_path):
         load_spec(bad)
     with pytest.raises(InputError, match="cannot read spec"):
         load_spec(tmp_path / "missing.toml")
+
+
+def test_every_point_is_checked_by_rules_and_hook_and_all_invalid_ones_are_counted():
+    import batch_problems as bp
+
+    from flapopt.batch.runner import check_cases
+
+    spec = parse_spec({"problem": "m:f", "sweep": {"parameters": {"sleep_s": [0.5, 0.0, 0.7], "b": [1.0, -1.0]}}})
+    with pytest.raises(InputError, match=r"sweep point 1 of 6 \(sleep_s = 0.5, b = 1.0\): sleep_s = 0.5 needs "
+                                         r"inject = 'sleep'; and 4 more invalid value\(s\)"):
+        check_cases(spec, bp.rosenbrock())
+    good = parse_spec({"problem": "m:f", "sweep": {"parameters": {"a": [1, 2.5], "b": [1e-3]}}, "starts": 3})
+    assert check_cases(good, bp.rosenbrock()) == 2  # distinct parameter sets, not cases
+
+
+@pytest.mark.parametrize(
+    ("info", "message"),
+    [
+        ({"omega": {"gt": 0}}, "names unknown parameter"),
+        ({"a": {"minimum": 0}}, "must be a dict with keys among"),
+        ({"a": {"type": "float"}}, "type must be one of"),
+        ({"a": {"gt": "0"}}, "gt must be a number"),
+        ([("a", {})], "must be a dict name -> rule"),
+    ],
+)
+def test_malformed_parameter_info_is_reported_against_the_problem(info, message):
+    from flapopt.batch.spec import parameter_rules
+
+    with pytest.raises(InputError, match=f"problem 'p.py': parameter_info.*{message}"):
+        parameter_rules({"a": 1.0}, info, problem="p.py")
+
+
+@pytest.mark.parametrize(
+    ("default", "value", "ok"),
+    [(1.0, 2, True), (1.0, True, False), (1.0, "1.5", False), (3, 3.0, False), (3, 4, True), ("x", 1, False),
+     (False, 0, False), (None, "anything", True)],
+)
+def test_generic_types_follow_the_default(default, value, ok):
+    from flapopt.batch.spec import check_value, parameter_rules
+
+    assert check_value(value, parameter_rules({"p": default})["p"]) is ok

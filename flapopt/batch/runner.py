@@ -227,6 +227,7 @@ def check_cases(spec: BatchSpec, problem) -> int:
         return f"{name} = {value!r} is not allowed: it must be {describe_rule(rules[name])}"
 
     errors = [f"[params] {e}" for e in (bad(k, v) for k, v in spec.params.items()) if e]
+    params_ok = not errors  # the hook only ever sees parameter sets whose every value is allowed
     points = spec.points()
     seen: set[str] = set()
     for i, point in enumerate(points, 1):
@@ -239,7 +240,7 @@ def check_cases(spec: BatchSpec, problem) -> int:
         wrong = [e for e in (bad(k, v) for k, v in point.items()) if e]
         if wrong:
             errors.append(f"{where}: {wrong[0]}")
-        elif hook is not None and len(errors) == 0:
+        elif hook is not None and params_ok:
             try:
                 hook(dict(params))
             except Exception as exc:  # noqa: BLE001 - the hook refuses by raising
