@@ -134,3 +134,33 @@ def test_a_wal_store_on_read_only_media_is_read_or_the_real_problem_named(tmp_pa
         ResultsStore(folder / "busy.sqlite", readonly=True)
     with pytest.raises(InputError, match="cannot open results store .*clean.sqlite"):
         ResultsStore(folder / "clean.sqlite")  # writing there is a bad path, not a foreign file
+
+
+def _open_at_once(path: str, barrier, errors) -> None:
+    barrier.wait()
+    try:
+        ResultsStore(path).close()
+    except Exception as exc:  # noqa: BLE001 - reported to the test
+        errors.put(f"{type(exc).__name__}: {exc}")
+
+
+def test_runners_creating_one_new_store_at_the_same_moment_all_succeed(tmp_path):
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")  # the imports are done once; the processes start together
+    errors = ctx.Queue()
+    for i in range(25):
+        barrier = ctx.Barrier(3)
+        procs = [ctx.Process(target=_open_at_once, args=(str(tmp_path / f"s{i}.sqlite"), barrier, errors))
+                 for _ in range(3)]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(timeout=60)
+        assert [p.exitcode for p in procs] == [0, 0, 0]
+    found = []
+    while not errors.empty():
+        found.append(errors.get())
+    assert found == []
+    with sqlite3.connect(tmp_path / "s0.sqlite") as db:
+        assert db.execute("PRAGMA application_id").fetchone()[0] == APPLICATION_ID

@@ -201,11 +201,20 @@ def _wal_mode(path: Path) -> bool:
 
 def _identify(db: sqlite3.Connection, path: Path) -> str:
     """Return ``"store"``, ``"v1"`` (flapopt store before application ids) or ``"empty"``; refuse others."""
+    own = not db.in_transaction  # one read transaction: one snapshot, even while another runner creates the store
     try:
+        if own:
+            db.execute("BEGIN")
         app = db.execute("PRAGMA application_id").fetchone()[0]
         version = db.execute("PRAGMA user_version").fetchone()[0]
         tables = sorted(n for (n,) in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'"))
+        v1 = (app == 0 and {"results", "meta"} <= set(tables)
+              and db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone() == ("1",))
+        if own:
+            db.execute("COMMIT")
     except sqlite3.DatabaseError as exc:
+        if own and db.in_transaction:
+            db.execute("ROLLBACK")
         if getattr(exc, "sqlite_errorname", "") in ("SQLITE_NOTADB", "SQLITE_CORRUPT"):
             raise InputError(f"{str(path)!r} is not a flapopt results store: {_one_line(exc)}") from exc
         # cannot open, read-only folder, locked, I/O error: a problem of the path, not the file's kind
@@ -217,10 +226,8 @@ def _identify(db: sqlite3.Connection, path: Path) -> str:
         return "store" if version == SCHEMA_VERSION else "v1"
     if app == 0 and not tables:
         return "empty"
-    if app == 0 and {"results", "meta"} <= set(tables):
-        row = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-        if row is not None and row[0] == "1":
-            return "v1"
+    if v1:
+        return "v1"
     raise InputError(f"{str(path)!r} is not a flapopt results store: it is an SQLite database with table(s) "
                      f"{', '.join(tables) or '(none)'} and application id {app:#x}; flapopt writes only into "
                      f"its own stores (application id {APPLICATION_ID:#x})")
@@ -251,6 +258,21 @@ def _connect_readonly(path: Path) -> sqlite3.Connection:
         return db
     except sqlite3.OperationalError as exc:
         raise InputError(f"cannot read results store {str(path)!r}: {_one_line(first)}") from exc
+
+
+def _wal(db: sqlite3.Connection, wait_s: float = 30.0) -> None:
+    """Switch to WAL mode, retrying: the switch returns SQLITE_BUSY at once (without the
+    busy timeout) while another runner is opening or creating the same store."""
+    deadline = time.monotonic() + wait_s
+    delay = 0.01
+    while db.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
+        try:
+            db.execute("PRAGMA journal_mode=WAL")
+        except sqlite3.OperationalError as exc:
+            if getattr(exc, "sqlite_errorname", "") != "SQLITE_BUSY" or time.monotonic() > deadline:
+                raise
+            time.sleep(delay)
+            delay = min(2 * delay, 0.2)
 
 
 class ResultsStore:
@@ -307,7 +329,7 @@ class ResultsStore:
             raise InputError(f"cannot open results store {str(self.path)!r}: {_one_line(exc)}") from exc
         try:
             _identify(db, self.path)  # refuse a foreign database before changing anything in it
-            db.execute("PRAGMA journal_mode=WAL")
+            _wal(db)
             db.execute("PRAGMA synchronous=NORMAL")
             db.execute("BEGIN IMMEDIATE")  # another runner may be creating the same store right now
             try:
