@@ -2,13 +2,17 @@
 
 Every user-facing constructor and command checks its inputs here, before CasADi or
 Ipopt see them, and raises :class:`InputError` with what is wrong, which parameter and
-what is allowed.
+what is allowed. :class:`ComputeError` is the other kind: allowed input whose computation
+failed or went non-finite. The CLI maps the first to exit status 2, the second to 1.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 
@@ -67,3 +71,135 @@ def is_number(value) -> bool:
         return math.isfinite(float(value))
     except (TypeError, ValueError):
         return False
+
+
+class ComputeError(RuntimeError):
+    """A computation on validated input failed or gave a non-finite result (a runtime fault).
+
+    Distinct from :class:`InputError`: the input was allowed, the numbers went wrong. The CLI
+    prints it as one line with exit status 1.
+    """
+
+
+def check_int_range(name: str, value, lo: int, hi: int):
+    """Return ``value`` if it is an integer in [lo, hi] (bools are not integers here)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InputError(f"{name} must be an integer, got {value!r}")
+    if not lo <= int(value) <= hi:
+        raise InputError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    return value
+
+
+def check_finite_result(what: str, value) -> None:
+    """Raise :class:`ComputeError` naming the first non-finite number in ``value``.
+
+    ``value`` is a number, an array, or nested dicts / lists / tuples of them (a summary);
+    strings, bools and ``None`` are skipped. Guards every JSON or table a command prints: a NaN
+    that reached the output is a fault, not a result.
+    """
+    bad = _first_non_finite(value, "")
+    if bad is not None:
+        key, v = bad
+        where = f" ({key.lstrip('.')} = {v})" if key else f" ({v})"
+        raise ComputeError(f"{what} is not finite{where}: the computation failed numerically")
+
+
+def _first_non_finite(value, key: str):
+    if isinstance(value, dict):
+        for k, v in value.items():
+            bad = _first_non_finite(v, f"{key}.{k}")
+            if bad is not None:
+                return bad
+        return None
+    if isinstance(value, list | tuple):
+        for i, v in enumerate(value):
+            bad = _first_non_finite(v, f"{key}[{i}]")
+            if bad is not None:
+                return bad
+        return None
+    if value is None or isinstance(value, str | bool):
+        return None
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if not np.all(np.isfinite(arr)):
+        return key, arr.ravel()[np.argmax(~np.isfinite(arr.ravel()))]
+    return None
+
+
+def check_output_file(name: str, path) -> Path:
+    """Return ``path`` as a :class:`~pathlib.Path` if a file can be written there, else raise.
+
+    Probes before any work is done (so a typo costs no solve): the parent directory must exist
+    and be a directory, ``path`` must not be a directory, and opening it for appending must
+    succeed (a file created by the probe is removed again). A full disk shows only on the real
+    write: that is a runtime fault, not bad input.
+    """
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise InputError(f"{name} {str(p)!r} is a directory; give a file name")
+    if not parent.exists():
+        raise InputError(f"{name} {str(p)!r}: directory {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        raise InputError(f"{name} {str(p)!r}: {str(parent)!r} is not a directory")
+    existed = p.exists()
+    try:
+        with open(p, "ab"):
+            pass
+    except OSError as exc:
+        raise InputError(f"{name} {str(p)!r}: cannot write ({exc.strerror or exc})") from exc
+    if not existed:
+        try:
+            p.unlink()
+        except OSError:  # pragma: no cover - we just created it
+            pass
+    return p
+
+
+def check_output_dir(name: str, path) -> Path:
+    """Create the directory ``path`` (with parents) and check a file can be written in it.
+
+    Raises :class:`InputError` naming the option and the path when ``path`` is a file, lies under
+    a file, or is not writable (a read-only directory or file system).
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputError(f"{name} {str(p)!r} exists and is not a directory")
+    for anc in p.parents:
+        if anc.exists() and not anc.is_dir():
+            raise InputError(f"{name} {str(p)!r}: {str(anc)!r} is a file, not a directory")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".flapopt-write-test-", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError(f"{name} {str(p)!r}: cannot write there ({exc.strerror or exc})") from exc
+    return p
+
+
+def check_input_file(name: str, path) -> Path:
+    """Return ``path`` if it is an existing, readable regular file; else raise naming it."""
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{name} {str(p)!r}: file not found")
+    if p.is_dir():
+        raise InputError(f"{name} {str(p)!r} is a directory, not a file")
+    try:
+        with open(p, "rb"):
+            pass
+    except OSError as exc:
+        raise InputError(f"{name} {str(p)!r}: cannot read ({exc.strerror or exc})") from exc
+    return p
+
+
+def decode_utf8(where: str, data: bytes) -> str:
+    """``data`` decoded as UTF-8, or :class:`InputError` naming the line and the bad byte."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputError(f"{where}, line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); "
+                         "save the file as UTF-8") from None

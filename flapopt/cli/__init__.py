@@ -4,49 +4,106 @@ Each subcommand lives in its own module under :mod:`flapopt.cli` and exposes
 ``register(subparsers)``; this file only discovers and dispatches them, so adding a
 command never touches another command's code.
 
-Exit status: 0 on success, 2 on bad input (one line on stderr), 1 on an internal failure.
+Exit status: 0 on success, 2 on bad input (one line on stderr), 1 on an internal failure
+(one line on stderr as well; never a traceback). The mapping lives in :func:`main`:
+
+* :class:`~flapopt.errors.InputError` (bad input) and argparse errors: exit 2;
+* an ``OSError`` that escaped a command: one line naming the path; exit 2 when the path is
+  the user's mistake (missing, is a directory, under a file, permission denied), 1 otherwise
+  (disk full, I/O error);
+* :class:`~flapopt.errors.ComputeError` and any other exception: exit 1;
+* Ctrl-C: exit 130.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import pkgutil
 import sys
 
-from flapopt.errors import InputError
+from flapopt.errors import ComputeError, InputError
+
+#: OSErrors that mean "the path you gave is wrong" (exit 2); any other OSError is a runtime fault.
+PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
+
+_MAX_LINE = 600
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports bad arguments as one clear line and exit status 2."""
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
-        sys.stderr.write(f"flapopt: error: {message}\n")
+        sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")
         raise SystemExit(2)
+
+
+def one_line(message) -> str:
+    """``message`` as a single line: whitespace runs collapsed, cut at a readable length."""
+    text = " ".join(str(message).split())
+    return text if len(text) <= _MAX_LINE else text[:_MAX_LINE - 1] + "…"
+
+
+def _commands() -> list[str]:
+    import flapopt.cli as commands
+
+    return [m.name for m in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name)
+            if not m.name.startswith("_")]
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="flapopt", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
-    import flapopt.cli as commands
-
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        if info.name.startswith("_"):
-            continue
-        module = importlib.import_module(f"flapopt.cli.{info.name}")
+    for name in _commands():
+        module = importlib.import_module(f"flapopt.cli.{name}")
         module.register(sub)
     return parser
 
 
+def _os_error_line(exc: OSError) -> str:
+    """``path: reason`` for an OSError, naming both paths of a two-path error (rename, copy)."""
+    reason = exc.strerror or (errno.errorcode.get(exc.errno, "") if exc.errno else "") or str(exc)
+    paths = [p for p in (exc.filename, getattr(exc, "filename2", None)) if p is not None]
+    where = " -> ".join(repr(str(p)) for p in paths)
+    return f"{where}: {reason}" if where else reason
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run ``flapopt`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+
+    argparse errors raise ``SystemExit(2)`` after printing their one line, as argparse does.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "handler", None) is None:
+        sys.stderr.write(f"flapopt: error: a command is required: one of {', '.join(_commands())} "
+                         "(flapopt COMMAND --help for its options)\n")
+        return 2
+    prog = " ".join(["flapopt", args.command] + ([args.stage_command] if getattr(args, "stage_command", None)
+                                                  else []))
     try:
         return int(args.handler(args) or 0)
     except InputError as exc:
-        sys.stderr.write(f"flapopt {args.command}: error: {exc}\n")
+        sys.stderr.write(f"{prog}: error: {one_line(exc)}\n")
         return 2
+    except ComputeError as exc:
+        sys.stderr.write(f"{prog}: failed: {one_line(exc)}\n")
+        return 1
+    except OSError as exc:
+        bad_path = isinstance(exc, PATH_ERRORS)
+        sys.stderr.write(f"{prog}: {'error' if bad_path else 'failed'}: {one_line(_os_error_line(exc))}\n")
+        return 2 if bad_path else 1
+    except KeyboardInterrupt:
+        sys.stderr.write(f"{prog}: interrupted\n")
+        return 130
+    except MemoryError:
+        sys.stderr.write(f"{prog}: failed: out of memory; try smaller sizes (see --help for the limits)\n")
+        return 1
+    except Exception as exc:  # noqa: BLE001 - last resort: one line instead of a traceback
+        sys.stderr.write(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)} "
+                         "(please report this with the command line)\n")
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

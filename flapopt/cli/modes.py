@@ -8,6 +8,19 @@ Example (the Ch. 5 wing of the seed with E = 1 GPa)::
 ``--chord-mm`` is the maximum chord: 2b for the semi-ellipse (centred on x = 0), the root chord
 for the triangle (apex at the tip, isosceles) and the rectangle. The root edge y = 0 is clamped.
 Flag units are mm / µm as named; everything printed is SI (Hz for frequencies).
+
+Allowed input (anything else is refused with exit status 2 before meshing):
+
+* span and chord in [0.01, 10 000] mm; thickness ≥ 0.01 µm and at most a tenth of the smaller of
+  span and chord (Kirchhoff thin-plate theory, Eq. 2.8, needs t ≪ the in-plane size);
+* density in [0.1, 100 000] kg/m³ and Young's modulus in [10³, 10¹³] Pa (aerogels to osmium, gels
+  to diamond; the limits keep E t³ and ρ t clear of overflow and underflow);
+* Poisson's ratio in [0, 0.5); 1 to 50 modes;
+* mesh size at most half the smaller of span and chord, and a mesh of at most
+  :data:`MAX_ELEMENTS` triangles, estimated before meshing as 4 A / (√3 h²) for planform area A
+  and mesh size h (the area of an equilateral triangle of side h is √3 h²/4; the estimate is
+  within a few per cent of the mesher's count). 20 000 triangles take ≈ 2 GB and ≈ 40 s (the
+  default mesh, h = min(span, chord)/12, has ≈ 550 on the seed's wing, ≈ 150 MB and 1.5 s).
 """
 
 from __future__ import annotations
@@ -19,26 +32,45 @@ import sys
 
 import numpy as np
 
-from flapopt.errors import InputError
+from flapopt.errors import InputError, check_finite_result, check_int_range, check_output_file
 
 PLANFORMS = ("semi-ellipse", "triangle", "rectangle")
+LENGTH_RANGE_MM = (0.01, 10_000.0)
+MIN_THICKNESS_UM = 0.01
+MAX_THICKNESS_RATIO = 0.1
+"""Largest thickness / min(span, chord) for Kirchhoff plate theory."""
+DENSITY_RANGE = (0.1, 1e5)
+YOUNGS_MODULUS_RANGE = (1e3, 1e13)
+MAX_MODES = 50
+MAX_ELEMENTS = 20_000
+"""Largest estimated mesh (triangles) the command builds: ≈ 2 GB of memory, ≈ 40 s."""
+AREA_FACTOR = {"semi-ellipse": math.pi / 4.0, "triangle": 0.5, "rectangle": 1.0}
+"""Planform area / (span × maximum chord)."""
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("modes", help="natural modes of a clamped plate wing (scikit-fem)",
                               description=__doc__.splitlines()[0])
+    lo, hi = LENGTH_RANGE_MM
     p.add_argument("--planform", required=True, choices=PLANFORMS)
-    p.add_argument("--span-mm", type=float, required=True, help="span R (mm)")
-    p.add_argument("--chord-mm", type=float, required=True, help="maximum chord (mm): 2b, or the root chord")
-    p.add_argument("--thickness-um", type=float, required=True, help="plate thickness t (µm)")
-    p.add_argument("--density-kg-m3", type=float, required=True, help="density ρ (kg/m³)")
-    p.add_argument("--youngs-modulus-pa", type=float, required=True, help="Young's modulus E (Pa)")
-    p.add_argument("--poisson-ratio", type=float, default=0.3, help="ν (default 0.3)")
-    p.add_argument("--modes", type=int, default=4, help="number of modes (default 4)")
+    p.add_argument("--span-mm", type=float, required=True, help=f"span R (mm), in [{lo:g}, {hi:g}]")
+    p.add_argument("--chord-mm", type=float, required=True,
+                   help=f"maximum chord (mm): 2b, or the root chord; in [{lo:g}, {hi:g}]")
+    p.add_argument("--thickness-um", type=float, required=True,
+                   help=f"plate thickness t (µm), >= {MIN_THICKNESS_UM:g} and <= min(span, chord)/10 (thin plate)")
+    p.add_argument("--density-kg-m3", type=float, required=True,
+                   help=f"density ρ (kg/m³), in [{DENSITY_RANGE[0]:g}, {DENSITY_RANGE[1]:g}]")
+    p.add_argument("--youngs-modulus-pa", type=float, required=True,
+                   help=f"Young's modulus E (Pa), in [{YOUNGS_MODULUS_RANGE[0]:g}, {YOUNGS_MODULUS_RANGE[1]:g}]")
+    p.add_argument("--poisson-ratio", type=float, default=0.3, help="ν in [0, 0.5) (default 0.3)")
+    p.add_argument("--modes", type=int, default=4, help=f"number of modes, 1 to {MAX_MODES} (default 4)")
     p.add_argument("--mesh-size-mm", type=float, default=None,
-                   help="target element size (mm); default min(span, chord)/12")
+                   help="target element size (mm), at most min(span, chord)/2; default min(span, chord)/12; "
+                        f"the mesh may have at most {MAX_ELEMENTS} triangles, estimated 4 A / (sqrt(3) h^2) "
+                        "for planform area A (≈ 2 GB, 40 s)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--plot", metavar="FILE.png", default=None, help="draw the mode shapes over the planform")
+    p.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="draw the mode shapes over the planform (the directory must exist)")
     p.set_defaults(handler=run)
 
 
@@ -55,22 +87,56 @@ def _planform(args):
 
 
 def _check(args) -> None:
-    for name in ("span_mm", "chord_mm", "thickness_um", "density_kg_m3", "youngs_modulus_pa"):
+    """Refuse out-of-range options (module notes) before anything is meshed or solved."""
+    lo, hi = LENGTH_RANGE_MM
+    for name in ("span_mm", "chord_mm"):
         v = getattr(args, name)
-        if not (math.isfinite(v) and v > 0):
-            raise InputError(f"--{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
-    if args.mesh_size_mm is not None and not (math.isfinite(args.mesh_size_mm) and args.mesh_size_mm > 0):
-        raise InputError(f"--mesh-size-mm must be > 0, got {args.mesh_size_mm!r}")
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise InputError(f"{_opt(name)} must be a number in [{lo:g}, {hi:g}] mm, got {v!r}")
+    t_max_um = MAX_THICKNESS_RATIO * min(args.span_mm, args.chord_mm) * 1e3
+    t = args.thickness_um
+    if not (math.isfinite(t) and MIN_THICKNESS_UM <= t <= t_max_um):
+        raise InputError(f"--thickness-um must lie in [{MIN_THICKNESS_UM:g}, {t_max_um:g}] µm (at most a tenth of "
+                         f"min(span, chord) for a thin Kirchhoff plate), got {t!r}")
+    for name, (vlo, vhi) in (("density_kg_m3", DENSITY_RANGE), ("youngs_modulus_pa", YOUNGS_MODULUS_RANGE)):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and vlo <= v <= vhi):
+            raise InputError(f"{_opt(name)} must be a number in [{vlo:g}, {vhi:g}], got {v!r}")
     if not (math.isfinite(args.poisson_ratio) and 0.0 <= args.poisson_ratio < 0.5):
         raise InputError(f"--poisson-ratio must lie in [0, 0.5), got {args.poisson_ratio!r}")
-    if not 1 <= args.modes <= 50:
-        raise InputError(f"--modes must be between 1 and 50, got {args.modes}")
+    check_int_range("--modes", args.modes, 1, MAX_MODES)
+    small = min(args.span_mm, args.chord_mm)
+    h = args.mesh_size_mm if args.mesh_size_mm is not None else small / 12.0
+    if not (math.isfinite(h) and 0 < h <= 0.5 * small):
+        raise InputError(f"--mesh-size-mm must lie in (0, {0.5 * small:g}] (half the smaller of span and chord), "
+                         f"got {args.mesh_size_mm!r}")
+    n = estimated_elements(args.planform, args.span_mm, args.chord_mm, h)
+    if n > MAX_ELEMENTS:
+        h_min = h * math.sqrt(n / MAX_ELEMENTS)
+        raise InputError(f"--mesh-size-mm {h:g} would mesh the {args.span_mm:g} x {args.chord_mm:g} mm wing with "
+                         f"≈ {n:.3g} triangles, more than the {MAX_ELEMENTS} allowed (≈ 2 GB); "
+                         f"use --mesh-size-mm >= {h_min:.3g}")
     if args.plot is not None and not args.plot.lower().endswith(".png"):
         raise InputError(f"--plot must name a .png file, got {args.plot!r}")
 
 
+def estimated_elements(planform: str, span_mm: float, chord_mm: float, h_mm: float) -> float:
+    """Triangles the mesher makes for mesh size ``h_mm``: 4 A / (√3 h²) (equilateral lattice).
+
+    Computed from the ratios span/h and chord/h so that extreme inputs give a large finite number
+    or ``inf``, never NaN.
+    """
+    return 4.0 * AREA_FACTOR[planform] * (span_mm / h_mm) * (chord_mm / h_mm) / math.sqrt(3.0)
+
+
+def _opt(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
 def run(args: argparse.Namespace) -> int:
     _check(args)
+    if args.plot is not None:
+        check_output_file("--plot", args.plot)
     from flapopt.fem.plate import modal_analysis
     from flapopt.model.wing import MassProperties
 
@@ -97,11 +163,12 @@ def run(args: argparse.Namespace) -> int:
         "n_elements": int(res.triangles.shape[0]),
         "clamp": "root edge y = 0: w = 0, grad w = 0",
     }
+    check_finite_result("the modal analysis", out)
     if args.plot:
         _plot(res, args.plot)
         out["plot"] = args.plot
     if args.json:
-        sys.stdout.write(json.dumps(out, indent=2) + "\n")
+        sys.stdout.write(json.dumps(out, indent=2, allow_nan=False) + "\n")
         return 0
     print(f"{args.planform} wing: mass {res.mass * 1e6:.4g} mg (exact planform {exact.mass * 1e6:.4g} mg), "
           f"I_xx {res.second_moments[1]:.4g} kg m^2, {res.element} elements: {res.triangles.shape[0]}")
@@ -142,8 +209,6 @@ def _plot(res, path: str) -> None:
         fig.colorbar(cs, ax=ax, shrink=0.7, label="phi (1/sqrt(kg))")
     fig.tight_layout()
     try:
-        fig.savefig(path, dpi=110)
-    except OSError as exc:
-        raise InputError(f"--plot: cannot write {path!r} ({exc})") from exc
+        fig.savefig(path, dpi=110)  # an OSError here (disk full) is a runtime fault: the CLI says so, exit 1
     finally:
         plt.close(fig)

@@ -1,4 +1,26 @@
-"""``flapopt wingbeat``: evaluate one wingbeat of a preset with harmonic kinematics."""
+"""``flapopt wingbeat``: evaluate one wingbeat of a preset with harmonic kinematics.
+
+Allowed input (anything else is refused with exit status 2 before any integration):
+
+* amplitudes ``--roll/pitch/deviation-amplitude-deg`` in [-180, 180] (the seed's bounds, Eq. 5.18);
+* phases ``--pitch/deviation-phase-rad`` in [-2π, 2π] (the seed wraps them into [0, 2π], §5.3);
+* ``--frequency-hz`` in [0.1, 2000]: flapping fliers span ≈ 1 Hz (large birds) to ≈ 1000 Hz
+  (midges); a decade below and a factor 2 above leave room without overflow at the extremes;
+* ``--natural-frequency-hz`` between 0.01 and 100 times the flapping frequency (Φ = ω₁/ω of
+  §5.2). The seed studies 0 ≤ Φ ≤ 5 (Fig. 5.2) and ω₁ ≤ 500 Hz = 20 ω (Eq. 5.19). Above, the
+  integrator (CVODES, 200 000 steps a period) needs more steps than it may take: undamped, it
+  fails near Φ = 1000 and succeeds at Φ = 400, so Φ ≤ 100 keeps a factor 4. Below Φ = 0.01 the
+  mode's period is more than 100 wingbeats: the wing has no stiffness to speak of and the linear
+  small-deflection model (Eq. 2.14) says nothing;
+* ``--damping-ratio`` in [0, 1]: modal damping of a wing structure is light (the seed uses
+  ζ = 0.01); ζ = 1 is critical damping, beyond it the mode no longer vibrates;
+* ``--n-times`` in [16, 100000]: the seed samples 1000 points a wingbeat; 100 000 takes ≈ 2 s
+  and ≈ 0.2 GB, 10⁶ already ≈ 1 GB.
+
+Elastic wings need the preset's own mode shape: only presets with modal data (``hawkmoth-ch5``,
+Table 5.1) accept ``--natural-frequency-hz``; a wing never borrows another insect's mode shape.
+A non-finite result is a runtime fault (exit status 1), never a NaN in the output.
+"""
 
 from __future__ import annotations
 
@@ -6,76 +28,142 @@ import argparse
 import json
 import math
 
-from flapopt.errors import InputError, check_finite, check_positive
+from flapopt.errors import ComputeError, InputError, check_finite_result, check_int_range, check_range
+
+MAX_AMPLITUDE_DEG = 180.0
+MAX_PHASE_RAD = 2.0 * math.pi
+FREQUENCY_RANGE_HZ = (0.1, 2000.0)
+FREQUENCY_RATIO_RANGE = (0.01, 100.0)
+"""Allowed natural frequency / flapping frequency Φ (see the module notes)."""
+DAMPING_RATIO_RANGE = (0.0, 1.0)
+N_TIMES_RANGE = (16, 100_000)
 
 
 def register(sub) -> None:
-    p = sub.add_parser("wingbeat", help="evaluate one wingbeat of a preset (forces, moments, power)",
-                       description="Evaluate one steady wingbeat with harmonic kinematics "
-                                   "n = n0 sin(2 pi f t + phi) (seed §4.2.1). Defaults are the seed's.")
+    p = sub.add_parser(
+        "wingbeat", help="evaluate one wingbeat of a preset (forces, moments, power)",
+        description="Evaluate one steady wingbeat with harmonic kinematics n = n0 sin(2 pi f t + phi) "
+                    "(seed §4.2.1). Defaults are the seed's. Out-of-range values are refused (exit 2).")
     p.add_argument("--preset", default="hawkmoth-ch4",
-                   help="hawkmoth-ch4, hawkmoth-ch5, bumblebee or fruitfly (default hawkmoth-ch4)")
-    p.add_argument("--roll-amplitude-deg", type=float, default=60.0)
-    p.add_argument("--pitch-amplitude-deg", type=float, default=45.0)
-    p.add_argument("--pitch-phase-rad", type=float, default=0.5 * math.pi)
-    p.add_argument("--deviation-amplitude-deg", type=float, default=0.0)
-    p.add_argument("--deviation-phase-rad", type=float, default=0.0)
-    p.add_argument("--frequency-hz", type=float, default=None, help="flapping frequency (default: the preset's)")
+                   help="hawkmoth-ch4 (default), hawkmoth-ch5, bumblebee or fruitfly")
+    amp = f"in [-{MAX_AMPLITUDE_DEG:g}, {MAX_AMPLITUDE_DEG:g}] (seed Eq. 5.18)"
+    p.add_argument("--roll-amplitude-deg", type=float, default=60.0, help=f"roll amplitude alpha_0, {amp}; default 60")
+    p.add_argument("--pitch-amplitude-deg", type=float, default=45.0, help=f"pitch amplitude beta_0, {amp}; default 45")
+    p.add_argument("--pitch-phase-rad", type=float, default=0.5 * math.pi,
+                   help="pitch phase, in [-2 pi, 2 pi]; default pi/2")
+    p.add_argument("--deviation-amplitude-deg", type=float, default=0.0,
+                   help=f"stroke-deviation amplitude gamma_0, {amp}; default 0")
+    p.add_argument("--deviation-phase-rad", type=float, default=0.0,
+                   help="deviation phase, in [-2 pi, 2 pi]; default 0")
+    lo, hi = FREQUENCY_RANGE_HZ
+    p.add_argument("--frequency-hz", type=float, default=None,
+                   help=f"flapping frequency f in [{lo:g}, {hi:g}] Hz (default: the preset's)")
     g = p.add_mutually_exclusive_group()
+    rlo, rhi = FREQUENCY_RATIO_RANGE
     g.add_argument("--natural-frequency-hz", type=float, default=None,
-                   help="first-mode natural frequency: makes the wing elastic")
+                   help=f"first-mode natural frequency, {rlo:g} to {rhi:g} times f (the CVODES integrator's "
+                        "reach); makes the wing elastic; only presets with their own modal data (hawkmoth-ch5)")
     g.add_argument("--rigid", action="store_true", help="rigid wing (the default except for hawkmoth-ch5)")
-    p.add_argument("--damping-ratio", type=float, default=0.01)
-    p.add_argument("--no-added-mass", action="store_true")
-    p.add_argument("--n-times", type=int, default=1000, help="samples per wingbeat (default 1000)")
+    zlo, zhi = DAMPING_RATIO_RANGE
+    p.add_argument("--damping-ratio", type=float, default=None,
+                   help=f"modal damping ratio zeta in [{zlo:g}, {zhi:g}] (default: the preset's, 0.01); "
+                        "elastic wings only")
+    p.add_argument("--no-added-mass", action="store_true", help="leave out the added-mass loads")
+    nlo, nhi = N_TIMES_RANGE
+    p.add_argument("--n-times", type=int, default=1000, help=f"samples per wingbeat, in [{nlo}, {nhi}]; default 1000")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=run)
 
 
 def _validate(args: argparse.Namespace) -> None:
-    for name in ("roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad", "deviation_amplitude_deg",
-                 "deviation_phase_rad", "damping_ratio"):
-        check_finite("--" + name.replace("_", "-"), getattr(args, name), allow_symbolic=False)
+    """Checks that need no preset: ranges of every numeric option (see the module notes)."""
+    for name in ("roll_amplitude_deg", "pitch_amplitude_deg", "deviation_amplitude_deg"):
+        check_range(_opt(name), getattr(args, name), -MAX_AMPLITUDE_DEG, MAX_AMPLITUDE_DEG)
+    for name in ("pitch_phase_rad", "deviation_phase_rad"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and abs(v) <= MAX_PHASE_RAD):
+            raise InputError(f"{_opt(name)} must lie in [-2 pi, 2 pi] (wrap the phase), got {v!r}")
     if args.frequency_hz is not None:
-        check_positive("--frequency-hz", args.frequency_hz, allow_symbolic=False)
+        check_range("--frequency-hz", args.frequency_hz, *FREQUENCY_RANGE_HZ)
+    if args.natural_frequency_hz is not None and not (math.isfinite(args.natural_frequency_hz)
+                                                      and args.natural_frequency_hz > 0):
+        raise InputError(f"--natural-frequency-hz must be a finite number > 0, got {args.natural_frequency_hz!r}")
+    if args.damping_ratio is not None:
+        check_range("--damping-ratio", args.damping_ratio, *DAMPING_RATIO_RANGE)
+    check_int_range("--n-times", args.n_times, *N_TIMES_RANGE)
+
+
+def _opt(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _check_ratio(fn_hz: float, f_hz: float, whose: str) -> None:
+    lo, hi = FREQUENCY_RATIO_RANGE
+    ratio = fn_hz / f_hz
+    if not lo <= ratio <= hi:
+        raise InputError(
+            f"--natural-frequency-hz {fn_hz:g}{whose} is {ratio:.4g} times the flapping frequency {f_hz:g} Hz; "
+            f"allowed {lo:g} to {hi:g} times (--natural-frequency-hz in [{lo * f_hz:g}, {hi * f_hz:g}] Hz "
+            "at this --frequency-hz)")
+
+
+def _wing(args: argparse.Namespace, insect, f_hz: float):
+    """The wing the options ask for; refuses modal options a preset cannot honour."""
+    from flapopt.model.presets import PRESETS
+
+    wing = insect.wing
+    if args.rigid:
+        if args.damping_ratio is not None:
+            raise InputError("--damping-ratio applies to an elastic wing; it cannot be used with --rigid")
+        return wing.rigid()
     if args.natural_frequency_hz is not None:
-        check_positive("--natural-frequency-hz", args.natural_frequency_hz, allow_symbolic=False)
-    check_positive("--damping-ratio", args.damping_ratio, allow_zero=True, allow_symbolic=False)
-    if args.n_times < 16:
-        raise InputError(f"--n-times must be >= 16, got {args.n_times}")
+        if wing.modes is None:
+            with_modes = [k for k, make in PRESETS.items() if make().wing.modes is not None]
+            raise InputError(
+                f"--natural-frequency-hz: preset {args.preset!r} has no modal data (mode shapes) of its own, "
+                f"and a wing never borrows another insect's; presets with modal data: {', '.join(with_modes)}")
+        _check_ratio(args.natural_frequency_hz, f_hz, "")
+        modes = wing.modes.with_natural_frequency(2 * math.pi * args.natural_frequency_hz)
+        if args.damping_ratio is not None:
+            modes = modes.with_damping_ratio(args.damping_ratio)
+        return wing.with_modes(modes)
+    if wing.modes is None:
+        if args.damping_ratio is not None:
+            raise InputError(f"--damping-ratio applies to an elastic wing; preset {args.preset!r} is rigid")
+        return wing
+    for fn in wing.modes.natural_frequency_hz:
+        _check_ratio(float(fn), f_hz, f" (preset {args.preset!r})")
+    if args.damping_ratio is not None:
+        wing = wing.with_modes(wing.modes.with_damping_ratio(args.damping_ratio))
+    return wing
 
 
 def run(args: argparse.Namespace) -> int:
     _validate(args)
     from flapopt.analysis.wingbeat import evaluate_wingbeat
     from flapopt.model.kinematics import Kinematics
-    from flapopt.model.presets import PRESETS, hawkmoth_ch5_modes, preset
+    from flapopt.model.presets import PRESETS, preset
 
     if args.preset not in PRESETS:
         raise InputError(f"--preset must be one of {', '.join(PRESETS)}; got {args.preset!r}")
     insect = preset(args.preset)
     f = args.frequency_hz if args.frequency_hz is not None else insect.frequency
+    wing = _wing(args, insect, f)
     kin = Kinematics.harmonic(
         roll_amplitude=math.radians(args.roll_amplitude_deg),
         pitch_amplitude=math.radians(args.pitch_amplitude_deg), pitch_phase=args.pitch_phase_rad,
         deviation_amplitude=math.radians(args.deviation_amplitude_deg),
         deviation_phase=args.deviation_phase_rad, frequency=f)
-    wing = insect.wing
-    if args.rigid:
-        wing = wing.rigid()
-    elif args.natural_frequency_hz is not None:
-        if wing.modes is None:  # a preset without FE modes gets the Table 5.1 mode shape vector
-            wing = wing.with_modes(hawkmoth_ch5_modes(args.natural_frequency_hz, args.damping_ratio))
-        else:
-            wing = wing.with_modes(wing.modes.with_natural_frequency(2 * math.pi * args.natural_frequency_hz)
-                                   .with_damping_ratio(args.damping_ratio))
-    elif wing.modes is not None:
-        wing = wing.with_modes(wing.modes.with_damping_ratio(args.damping_ratio))
-    wb = evaluate_wingbeat(wing, kin, insect.coefficients, body_mass=insect.body_mass,
-                           n_times=args.n_times, added_mass=not args.no_added_mass)
+    try:
+        wb = evaluate_wingbeat(wing, kin, insect.coefficients, body_mass=insect.body_mass,
+                               n_times=args.n_times, added_mass=not args.no_added_mass)
+    except RuntimeError as exc:  # CVODES gave up: allowed input, failed computation
+        last = [ln for ln in str(exc).splitlines() if ln.strip()][-1:] or [type(exc).__name__]
+        raise ComputeError(f"time integration of the elastic wing failed: {last[0].strip()}") from exc
     summary = {"preset": args.preset, "frequency_hz": f, "rigid": wing.is_rigid, **wb.summary}
+    check_finite_result("the wingbeat summary", summary)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(summary, indent=2, allow_nan=False))
     else:
         for k, v in summary.items():
             print(f"{k:32s} {v}")
