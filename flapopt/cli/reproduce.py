@@ -5,7 +5,9 @@
 Writes ``REPRODUCTION.md`` (one table, a row per seed claim), ``reproduction.json`` and the
 figures. ``--json`` prints the table rows as JSON on stdout (the progress bar goes to stderr).
 Exit status 0 when every selected study ran (``skipped`` studies, e.g. a module not yet in the
-tree, do not fail the run), 1 when one failed, 2 on bad input.
+tree, do not fail the run), 1 when one failed, 2 on bad input. ``--out`` is created (with its
+parents) and checked for writing before any study runs: a file, a path under a file or a
+read-only directory is refused in one line with exit status 2.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import json
 import pathlib
 import sys
 
-from flapopt.errors import InputError
+from flapopt.errors import InputError, check_output_dir
 
 
 def register(sub) -> None:
@@ -24,7 +26,8 @@ def register(sub) -> None:
     p.add_argument("--only", action="append", default=None, metavar="NAME",
                    help="run only these studies (repeat or comma-separate); see --list")
     p.add_argument("--fast", action="store_true", help="coarse CI variants of every study")
-    p.add_argument("--out", default="results/reproduction", help="output directory (default results/reproduction)")
+    p.add_argument("--out", default="results/reproduction",
+                   help="output directory, created if missing; must be writable (default results/reproduction)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.add_argument("--list", action="store_true", help="list the studies and exit")
@@ -51,9 +54,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"{k:18s} {title}")
         return 0
     names = _names(args.only)
-    out = pathlib.Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a directory")
+    if not args.out.strip():
+        raise InputError("--out must name a directory, got an empty string")
+    out = check_output_dir("--out", pathlib.Path(args.out))  # before any study runs: a typo costs nothing
     ctx = Context(fast=args.fast, out=out, figures=not args.no_figures)
     results = run_studies(names, ctx, progress=sys.stderr.isatty() or not args.json)
     md = write_report(results, ctx)

@@ -5,8 +5,11 @@ Usage::
     flapopt stage design [--axis {primary,secondary,both}] [--method {loopshape,convex}]
                          [--config FILE.toml] [--report FILE.html] [--json]
 
-Bad configuration (unknown key, non-physical value, impossible targets) raises
-:class:`flapopt.errors.InputError`, which the CLI prints as one line with exit status 2.
+Bad configuration (a missing, non-UTF-8 or non-TOML file, an unknown key, a value outside its
+range, an unknown motor/gear/drive name, impossible targets) raises
+:class:`flapopt.errors.InputError`, which the CLI prints as one line with exit status 2. The
+``--report`` path is checked before the design runs. A numerical failure of the design on
+allowed input is a runtime fault: one line, exit status 1.
 """
 
 from __future__ import annotations
@@ -15,19 +18,25 @@ import json
 import math
 import sys
 
-from flapopt.errors import InputError
+import numpy as np
+
+from flapopt.errors import ComputeError, InputError, check_input_file, check_output_file
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("stage", help="rotation-stage controller design (seed Ch. 3)")
     sub = p.add_subparsers(dest="stage_command", metavar="SUBCOMMAND")
-    sub.required = True
-    d = sub.add_parser("design", help="design PID + feed-forward per axis and evaluate it")
+    p.set_defaults(handler=_no_subcommand)
+    d = sub.add_parser("design", help="design PID + feed-forward per axis and evaluate it",
+                       description="Design PID + feed-forward per axis and evaluate it. Parameter names, "
+                                   "units and ranges: docs/stage.md; a motor/gear/drive 'name' must be a "
+                                   "catalogue part (RE 30, RE 65, ...) unless all its values are given.")
     d.add_argument("--axis", choices=("primary", "secondary", "both"), default="both")
     d.add_argument("--method", choices=("loopshape", "convex"), default=None,
                    help="tuning method (default: each axis's design.method, loopshape)")
-    d.add_argument("--config", metavar="FILE.toml", default=None, help="parameter overrides (TOML)")
-    d.add_argument("--report", metavar="FILE.html", default=None, help="write the HTML report")
+    d.add_argument("--config", metavar="FILE.toml", default=None, help="parameter overrides (TOML, UTF-8)")
+    d.add_argument("--report", metavar="FILE.html", default=None,
+                   help="write the HTML report (the directory must exist)")
     d.add_argument("--json", action="store_true", help="print the per-axis numbers as JSON")
     d.set_defaults(handler=run_design)
 
@@ -45,10 +54,23 @@ def _clean(obj):
     return obj
 
 
+def _no_subcommand(args) -> int:
+    raise InputError("a subcommand is required: design (flapopt stage design --help)")
+
+
 def run_design(args) -> int:
     from flapopt.stage import evaluate, params, report
 
-    cfg = params.load_config(args.config)
+    if args.config is not None:
+        check_input_file("--config", args.config)
+        try:
+            cfg = params.load_config(args.config)
+        except InputError as exc:
+            raise InputError(f"--config {exc}") from exc
+    else:
+        cfg = params.load_config(None)
+    if args.report:
+        check_output_file("--report", args.report)
     axes = ("primary", "secondary") if args.axis == "both" else (args.axis,)
     reports = []
     for name in axes:
@@ -56,14 +78,13 @@ def run_design(args) -> int:
             reports.append(evaluate.design_axis(cfg, name, args.method))
         except InputError as exc:
             raise InputError(f"{name} axis: {exc}") from exc
+        except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:  # allowed input, failed numerics
+            raise ComputeError(f"{name} axis: the design failed numerically ({type(exc).__name__}: {exc})") from exc
     if args.report:
-        try:
-            report.write(reports, args.report)
-        except OSError as exc:
-            raise InputError(f"cannot write report {args.report!r}: {exc.strerror}") from exc
+        report.write(reports, args.report)  # OSError here (disk full): one line via the CLI, exit 1
     summary = {r.axis.name: r.summary() for r in reports}
     if args.json:
-        sys.stdout.write(json.dumps(_clean(summary), indent=2) + "\n")
+        sys.stdout.write(json.dumps(_clean(summary), indent=2, allow_nan=False) + "\n")
     else:
         for name, s in summary.items():
             status = "PASS" if s["pass"] else "FAIL: " + ", ".join(s["failed"])

@@ -26,6 +26,12 @@ TOML layout (all keys optional)::
     [targets]
     phase_margin_min_deg = 45.0
 
+A ``name`` in ``[primary.motor]``, ``[primary.gear]`` or ``[primary.drive]`` selects a catalogue
+part (:func:`catalogue`: the parts of the two default axes; motors also as ``"RE 30"`` and
+``"RE 65"``) with its values; a name not in the catalogue must come with every numeric value of
+the part. Numeric values have ranges (``lo``/``hi`` in the field metadata, printed in the error),
+and one simulation may take at most :data:`MAX_SIMULATION_STEPS` sub-steps.
+
 Units: the key suffix names the unit (``_ohm``, ``_h``, ``_nm_per_a``, ``_kgm2`` ...); SI
 throughout except ``_deg`` and ``_hz`` in user-facing names.
 """
@@ -37,7 +43,7 @@ import math
 import tomllib
 from pathlib import Path
 
-from flapopt.errors import InputError
+from flapopt.errors import InputError, decode_utf8
 
 TWO_PI = 2.0 * math.pi
 
@@ -64,23 +70,23 @@ class Motor:
 
     name: str = "maxon RE 30 60 W 24 V (310007)"
     resistance: float = _f(0.611, "Ohm", CAT, "±10 % (winding temperature: +39 % at 100 °C)",
-                           key="resistance_ohm")
-    inductance: float = _f(0.119e-3, "H", CAT, "±20 %", key="inductance_h")
+                           key="resistance_ohm", hi=1e3)
+    inductance: float = _f(0.119e-3, "H", CAT, "±20 %", key="inductance_h", hi=1.0)
     torque_constant: float = _f(25.9e-3, "N·m/A", CAT + "; consistent with the seed's nominal point "
                                 "8050 rpm / 85.6 mN·m at 24 V (implies 26.0 mN·m/A)", "±5 %",
-                                key="torque_constant_nm_per_a")
+                                key="torque_constant_nm_per_a", hi=10.0)
     back_emf_constant: float = _f(25.9e-3, "V·s/rad", "= torque constant in SI (energy balance)",
-                                  "±5 %", key="back_emf_constant_vs_per_rad")
-    rotor_inertia: float = _f(33.5e-7, "kg·m²", CAT + " (33.5 g·cm²)", "±10 %", key="rotor_inertia_kgm2")
+                                  "±5 %", key="back_emf_constant_vs_per_rad", hi=10.0)
+    rotor_inertia: float = _f(33.5e-7, "kg·m²", CAT + " (33.5 g·cm²)", "±10 %", key="rotor_inertia_kgm2", hi=1.0)
     coulomb_friction: float = _f(1.1e-3, "N·m", "estimate: half the no-load torque k_t·I_0 "
                                  "(I_0 ≈ 88 mA, recalled catalogue value)", "±100 %",
-                                 key="coulomb_friction_nm", lo_open=False)
+                                 key="coulomb_friction_nm", lo_open=False, hi=10.0)
     viscous_friction: float = _f(1.3e-6, "N·m·s/rad", "estimate: other half of k_t·I_0 at the "
                                  "no-load speed (≈ 8800 rpm)", "±100 %", key="viscous_friction_nms",
-                                 lo_open=False)
+                                 lo_open=False, hi=1.0)
     nominal_current: float = _f(3.44, "A", CAT + " (max. continuous current)", "±5 %",
-                                key="nominal_current_a")
-    nominal_voltage: float = _f(24.0, "V", "seed §3.1", "exact (rating)", key="nominal_voltage_v")
+                                key="nominal_current_a", hi=1e3)
+    nominal_voltage: float = _f(24.0, "V", "seed §3.1", "exact (rating)", key="nominal_voltage_v", hi=1e3)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,10 +94,10 @@ class Gear:
     """Gearhead between motor and load (ratio N = motor speed / load speed)."""
 
     name: str = "none (direct drive)"
-    ratio: float = _f(1.0, "-", "seed §3.1", "exact", key="ratio")
+    ratio: float = _f(1.0, "-", "seed §3.1", "exact", key="ratio", hi=1e4)
     efficiency: float = _f(1.0, "-", "direct drive", "exact", key="efficiency", hi=1.0)
     inertia: float = _f(0.0, "kg·m²", "direct drive (motor side)", "exact", key="inertia_kgm2",
-                        lo_open=False)
+                        lo_open=False, hi=1.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,27 +107,27 @@ class Load:
     include_wing: bool = True
     wing_axis: str = _s("x", ("x", "y", "z"), "axis of the wing frame along the stage axis", key="wing_axis")
     wing_offset_x: float = _f(0.0, "m", "seed §3.2.2 (2.5 cm offset for pitch), §3.2.5 (adapter)",
-                              "±2 mm", key="wing_offset_x_m", lo=None)
+                              "±2 mm", key="wing_offset_x_m", lo=-1.0, lo_open=False, hi=1.0)
     wing_offset_y: float = _f(0.0, "m", "seed §3.2.5 (1.9 cm adapter offset)", "±2 mm",
-                              key="wing_offset_y_m", lo=None)
+                              key="wing_offset_y_m", lo=-1.0, lo_open=False, hi=1.0)
     clamp_inertia: float = _f(3.0e-6, "kg·m²", "estimate: two 40×25×6 mm 6061 clamp plates + hub "
                               "about the primary axis", "±100 % (documented estimate)",
-                              key="clamp_inertia_kgm2", lo_open=False)
+                              key="clamp_inertia_kgm2", lo_open=False, hi=1.0)
     carries_primary_stage: bool = False
     primary_stage_inertia: float = _f(1.0e-3, "kg·m²", "estimate: RE 30 (238 g, ≈3 cm off axis) + "
                                       "6061 U-bracket (≈0.4 kg, ≈4 cm radius of gyration) about the "
                                       "secondary axis; used when carries_primary_stage = true",
                                       "±100 % (documented estimate)", key="primary_stage_inertia_kgm2",
-                                      lo_open=False)
+                                      lo_open=False, hi=10.0)
     extra_inertia: float = _f(0.0, "kg·m²", "any further rotating load", "user", key="extra_inertia_kgm2",
-                              lo_open=False)
+                              lo_open=False, hi=10.0)
     gravity: bool = False
     aero_model: str = _s("drag", ("drag", "core", "none"), "load torque: flat-plate drag (local), the "
                          "model core's blade-element moments (flapopt.model.aero), or none", key="aero_model")
     drag_coefficient: float = _f(2.0, "-", "flat plate normal to the flow (estimate)", "±50 %",
-                                 key="drag_coefficient", lo_open=False)
+                                 key="drag_coefficient", lo_open=False, hi=10.0)
     air_density: float = _f(1.2, "kg/m³", "air at 20 °C; 0 for the vacuum runs", "±3 %",
-                            key="air_density_kgm3", lo_open=False)
+                            key="air_density_kgm3", lo_open=False, hi=10.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,36 +135,36 @@ class Drive:
     """EPOS2 positioning controller: supply, current limits, current loop, sampling, delay."""
 
     name: str = "maxon EPOS2 24/5 (367676)"
-    supply_voltage: float = _f(24.0, "V", "seed §3.1 (24 V, 5 A supply)", "exact", key="supply_voltage_v")
+    supply_voltage: float = _f(24.0, "V", "seed §3.1 (24 V, 5 A supply)", "exact", key="supply_voltage_v", hi=1e3)
     max_duty: float = _f(0.9, "-", "assumed max. PWM modulation of the EPOS2 output stage", "unverified",
                          key="max_duty", hi=1.0)
     continuous_current: float = _f(5.0, "A", "seed §3.1 (5 A nominal)", "exact (rating)",
-                                   key="continuous_current_a")
+                                   key="continuous_current_a", hi=1e3)
     peak_current: float = _f(10.0, "A", "EPOS2 24/5 max. output current (recalled hardware "
-                             "reference)", "unverified", key="peak_current_a")
+                             "reference)", "unverified", key="peak_current_a", hi=1e3)
     current_loop_bandwidth: float = _f(1000.0 * TWO_PI, "rad/s", "assumed; EPOS2 current loop is "
                                        "sampled at 10 kHz (recalled)", "unverified, ±50 %",
-                                       key="current_loop_bandwidth_hz")
+                                       key="current_loop_bandwidth_hz", hi=1e6 * TWO_PI)
     current_loop_model: str = _s("pi", ("pi", "first_order"), "PI with R/L cancellation, or a "
                                  "first-order lag", key="current_loop_model")
     sample_rate: float = _f(1000.0, "Hz", "seed §3.1 (1 kHz encoder/position loop)", "exact",
-                            key="sample_rate_hz")
+                            key="sample_rate_hz", lo=10.0, lo_open=False, hi=1e5)
     computation_delay_samples: float = _f(1.0, "samples", "assumed one-sample computation + "
                                           "output delay", "unverified (0…1 sample)",
                                           key="computation_delay_samples", lo_open=False, hi=5.0)
     substeps: int = 10
     register_scale_p: float = _f(1.0, "register per mA/qc", "placeholder: EPOS2 P-gain register scaling "
-                                 "not verified", "unverified", key="register_scale_p")
+                                 "not verified", "unverified", key="register_scale_p", hi=1e12)
     register_scale_i: float = _f(1.0, "register per mA/(qc·s)", "placeholder: EPOS2 I-gain register "
-                                 "scaling not verified", "unverified", key="register_scale_i")
+                                 "scaling not verified", "unverified", key="register_scale_i", hi=1e12)
     register_scale_d: float = _f(1.0, "register per mA·s/qc", "placeholder: EPOS2 D-gain register "
-                                 "scaling not verified", "unverified", key="register_scale_d")
+                                 "scaling not verified", "unverified", key="register_scale_d", hi=1e12)
 
 
 @dataclasses.dataclass(frozen=True)
 class Encoder:
     counts_per_rev: float = _f(2000.0, "qc/rev", "seed §3.1 (HEDS, 2000 qc/rev, motor shaft)", "exact",
-                               key="counts_per_rev")
+                               key="counts_per_rev", hi=1e9)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,11 +177,11 @@ class Design:
     phase_margin: float = _f(math.radians(55.0), "rad", "loop-shaping target (pidtune's 60° gives "
                              "f_c 13.4 Hz here; 55° gives 18.7 Hz with 10° to spare on the 45° target)",
                              "-", key="phase_margin_deg", hi=math.radians(89.0))
-    integral_ratio: float = _f(5.0, "-", "crossover / integral corner", "-", key="integral_ratio")
-    ms_max: float = _f(1.5, "-", "convex design bound on max|S|", "-", key="ms_max", lo=1.0)
-    mt_max: float = _f(1.3, "-", "convex design bound on max|T|", "-", key="mt_max", lo=1.0)
+    integral_ratio: float = _f(5.0, "-", "crossover / integral corner", "-", key="integral_ratio", hi=1e3)
+    ms_max: float = _f(1.5, "-", "convex design bound on max|S|", "-", key="ms_max", lo=1.0, hi=100.0)
+    mt_max: float = _f(1.3, "-", "convex design bound on max|T|", "-", key="mt_max", lo=1.0, hi=100.0)
     max_count_current: float = _f(0.5, "A", "bound on |C| at Nyquist × one count (quantisation noise)",
-                                  "-", key="max_count_current_a")
+                                  "-", key="max_count_current_a", hi=1e3)
     fir_feedforward: bool = False
     fir_taps: int = 16
 
@@ -187,10 +193,10 @@ class Trajectory:
     name: str = "roll"
     amplitude: float = _f(math.radians(60.0), "rad", "seed §3.2.2", "-", key="amplitude_deg",
                           hi=math.radians(180.0))
-    frequency: float = _f(5.0, "Hz", "seed §3.1", "-", key="frequency_hz", hi=100.0)
+    frequency: float = _f(5.0, "Hz", "seed §3.1", "-", key="frequency_hz", lo=0.01, lo_open=False, hi=100.0)
     wing_axis: str = _s("x", ("x", "y", "z"), "wing axis along the stage axis", key="wing_axis")
-    wing_offset_x: float = _f(0.0, "m", "seed §3.2", "±2 mm", key="wing_offset_x_m", lo=None)
-    wing_offset_y: float = _f(0.0, "m", "seed §3.2", "±2 mm", key="wing_offset_y_m", lo=None)
+    wing_offset_x: float = _f(0.0, "m", "seed §3.2", "±2 mm", key="wing_offset_x_m", lo=-1.0, lo_open=False, hi=1.0)
+    wing_offset_y: float = _f(0.0, "m", "seed §3.2", "±2 mm", key="wing_offset_y_m", lo=-1.0, lo_open=False, hi=1.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -209,10 +215,10 @@ class Axis:
 class Targets:
     phase_margin_min: float = _f(math.radians(45.0), "rad", "issue 7", "-", key="phase_margin_min_deg",
                                  hi=math.radians(89.0))
-    gain_margin_min_db: float = _f(6.0, "dB", "issue 7", "-", key="gain_margin_min_db")
-    ms_max: float = _f(1.6, "-", "issue 7", "-", key="ms_max", lo=1.0)
-    amplitude_error_max_pct: float = _f(1.0, "%", "issue 7", "-", key="amplitude_error_max_pct")
-    phase_error_max: float = _f(math.radians(1.0), "rad", "issue 7", "-", key="phase_error_max_deg")
+    gain_margin_min_db: float = _f(6.0, "dB", "issue 7", "-", key="gain_margin_min_db", hi=60.0)
+    ms_max: float = _f(1.6, "-", "issue 7", "-", key="ms_max", lo=1.0, hi=100.0)
+    amplitude_error_max_pct: float = _f(1.0, "%", "issue 7", "-", key="amplitude_error_max_pct", hi=100.0)
+    phase_error_max: float = _f(math.radians(1.0), "rad", "issue 7", "-", key="phase_error_max_deg", hi=math.pi)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -299,6 +305,45 @@ AXIS_NOTES = {
 
 _GROUPS = {"motor": Motor, "gear": Gear, "load": Load, "drive": Drive, "encoder": Encoder,
            "design": Design}
+
+#: Short names accepted for the catalogue motors (``name = "RE 65"``).
+MOTOR_ALIASES = {"RE 30": "maxon RE 30 60 W 24 V (310007)", "RE 65": "maxon RE 65 250 W 48 V (353297, assumed)"}
+
+
+def catalogue() -> dict[str, dict[str, object]]:
+    """Known parts by group and full name: the motors, gears and drives of the two default axes.
+
+    A ``name`` in the TOML selects the part's catalogue values (the table's other keys override
+    them); a name not in the catalogue is a custom part and must give every numeric value, so a
+    name never silently carries another part's numbers.
+    """
+    parts = {"motor": {}, "gear": {}, "drive": {}}
+    for axis in (default_primary(), default_secondary()):
+        for group, known in parts.items():
+            part = getattr(axis, group)
+            known[part.name] = part
+    return parts
+
+
+def _numeric_keys(obj) -> list[str]:
+    return [f.metadata["key"] for f in dataclasses.fields(obj) if "key" in f.metadata and "choices" not in f.metadata]
+
+
+def _named_part(group: str, current, table: dict, where: str):
+    """The part a table's ``name`` selects (see :func:`catalogue`), before the table's overrides."""
+    name = table["name"]
+    if not isinstance(name, str):
+        raise InputError(f"{where}.name must be a string, got {name!r}")
+    known = catalogue()[group]
+    full = MOTOR_ALIASES.get(name, name) if group == "motor" else name
+    if full in known:
+        return known[full], {**table, "name": full}
+    missing = [k for k in _numeric_keys(current) if k not in table]
+    if missing:
+        names = list(known) + (list(MOTOR_ALIASES) if group == "motor" else [])
+        raise InputError(f"{where}.name {name!r} is not a known {group}; known: {'; '.join(names)}. "
+                         f"For another {group} give all its values as well (missing: {', '.join(missing)})")
+    return current, table
 
 
 def _to_si(meta: dict, value: float) -> float:
@@ -394,13 +439,24 @@ def apply_overrides(config: StageConfig, data: dict) -> StageConfig:
             elif group in _GROUPS:
                 if not isinstance(sub, dict):
                     raise InputError(f"[{where}] must be a table")
-                parts[group] = _override(getattr(axis, group), sub, where)
+                base = getattr(axis, group)
+                if group in ("motor", "gear", "drive") and "name" in sub:
+                    base, sub = _named_part(group, base, sub, where)
+                parts[group] = _override(base, sub, where)
             else:
                 raise InputError(f"unknown section [{where}]; allowed: {', '.join(_GROUPS)}, trajectory")
         new[top] = dataclasses.replace(axis, **parts)
     config = dataclasses.replace(config, **new)
     validate(config)
     return config
+
+
+MAX_SIMULATION_STEPS = 1_000_000
+"""Most sub-steps one simulated run may take (≈ 25 s; the default 5 Hz roll takes 12 000)."""
+TRACKING_PERIODS = 6
+"""Periods one tracking simulation covers (1 lead-in + 3 settling + 2 evaluated, evaluate.tracking)."""
+SWEEP_SECONDS = 1.2
+"""Longest loop-gain sweep run: 1 s settling + 2 periods at 10 Hz (evaluate.cross_checks)."""
 
 
 def validate(config: StageConfig) -> None:
@@ -416,27 +472,53 @@ def validate(config: StageConfig) -> None:
         if d.crossover >= 0.5 * nyq:
             raise InputError(f"{ax.name}.design.crossover_hz must be < sample_rate_hz/4 "
                              f"({0.25 * ax.drive.sample_rate:g} Hz), got {d.crossover / TWO_PI:g}")
-        for tr in ax.trajectories:
+        sub_rate = ax.drive.sample_rate * ax.drive.substeps
+        for i, tr in enumerate(ax.trajectories):
             if tr.frequency * 4 >= ax.drive.sample_rate:
                 raise InputError(f"{ax.name}.trajectory '{tr.name}': frequency_hz must be < "
                                  f"sample_rate_hz/4")
+            steps = TRACKING_PERIODS / tr.frequency * sub_rate
+            if steps > MAX_SIMULATION_STEPS:
+                f_min = TRACKING_PERIODS * sub_rate / MAX_SIMULATION_STEPS
+                raise InputError(
+                    f"{ax.name}.trajectory[{i}].frequency_hz = {tr.frequency:g} needs {steps:.3g} simulation "
+                    f"sub-steps ({TRACKING_PERIODS} periods at sample_rate_hz x substeps = {sub_rate:g}/s), more "
+                    f"than {MAX_SIMULATION_STEPS}; use frequency_hz >= {f_min:.3g} or fewer samples")
+        if SWEEP_SECONDS * sub_rate > MAX_SIMULATION_STEPS:
+            raise InputError(f"{ax.name}.drive: sample_rate_hz x substeps = {sub_rate:g}/s needs more than "
+                             f"{MAX_SIMULATION_STEPS} simulation sub-steps for the {SWEEP_SECONDS:g} s loop-gain "
+                             "sweep; lower sample_rate_hz or substeps")
         if ax.drive.peak_current < ax.drive.continuous_current:
             raise InputError(f"{ax.name}.drive.peak_current_a must be >= continuous_current_a")
 
 
 def load_config(path: str | Path | None) -> StageConfig:
-    """Default configuration, overridden by the TOML file ``path`` (if given)."""
+    """Default configuration, overridden by the TOML file ``path`` (if given).
+
+    Every problem with the file (missing, a directory, unreadable, not UTF-8, not TOML, a bad key
+    or value) raises :class:`InputError` whose message starts with the path.
+    """
     config = default_config()
     if path is None:
         return config
     p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{str(p)!r} is a directory, not a TOML file")
     if not p.is_file():
         raise InputError(f"config file {str(p)!r} not found")
     try:
-        data = tomllib.loads(p.read_text())
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{str(p)!r}: cannot read ({exc.strerror or exc})") from exc
+    text = decode_utf8(repr(str(p)), raw)
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"config file {str(p)!r} is not valid TOML: {exc}") from exc
-    return apply_overrides(config, data)
+        raise InputError(f"{str(p)!r} is not valid TOML: {exc}") from exc
+    try:
+        return apply_overrides(config, data)
+    except InputError as exc:
+        raise InputError(f"{str(p)!r}: {exc}") from exc
 
 
 def parameter_table(obj) -> list[dict]:
