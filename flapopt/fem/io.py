@@ -33,9 +33,16 @@ CSV (one file)
     ``node,x_m,y_m,nodal_mass_kg,phi_1,…,phi_n`` optionally followed by
     ``eps_x_1,eps_y_1,gamma_xy_1,…`` for every mode, then one row per node.
 
-Malformed input (missing columns, node count or label mismatch, non-numeric fields, NaN or
-infinite values, modes that are not mass-normalised) raises :class:`InputError` naming the
-file, the line and the problem.
+Malformed input raises :class:`InputError` naming the file, the line (or NPZ key) and the
+problem: missing, empty, unreadable or non-UTF-8 files (a non-UTF-8 byte is tolerated in comment
+lines only); missing, duplicated or unknown columns; node count or label mismatch; duplicated
+node labels; non-numeric fields; NaN or infinite values; a gap in the mode numbering
+(``Mode1.txt``, ``Mode3.txt`` without ``Mode2.txt``, or ``phi_1, phi_3``); a frequency count
+that does not match the mode count; non-positive natural frequencies; negative damping ratios;
+a zero total mass; a mode shape that is zero everywhere or repeats another; modes that are not
+mass-normalised or not mass-orthogonal (lumped-mass estimate, ``normalisation_tolerance``); in
+NPZ files also a ``.npy`` array instead of an archive, pickled (object) arrays, non-numeric
+dtypes and shapes that do not fit together.
 """
 
 from __future__ import annotations
@@ -58,6 +65,8 @@ DEFAULT_COLUMNS = {"w": 2, "eps_x": 4, "eps_y": 5, "gamma_xy": 6}
 """1-based columns of the ``ModeK.txt`` files (the Matlab script's indices)."""
 
 _SPLIT = re.compile(r"[,\s]+")
+_META = re.compile(r"#\s*(natural_frequency_hz|damping_ratio)\s*:\s*(.*)$")
+_MODE_FILE = re.compile(r"Mode(\d+)\.txt$")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,6 +134,13 @@ class ImportedModes:
         """
         z = damping_ratio if damping_ratio is not None else (
             self.damping_ratio if self.damping_ratio is not None else 0.0)
+        try:
+            z = np.asarray(z, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"damping_ratio must be a number or {self.n_modes} numbers, got {z!r}") from None
+        if z.size not in (1, self.n_modes) or not np.all(np.isfinite(z)) or np.any(z < 0):
+            raise InputError(f"damping_ratio must be one number or {self.n_modes} numbers, finite and >= 0, "
+                             f"got {z.tolist()}")
         pts = eps = None
         if strain_nodes is not None:
             if self.nodal_strain is None:
@@ -132,13 +148,15 @@ class ImportedModes:
             idx = []
             lookup = {int(v): i for i, v in enumerate(self.node_labels)}
             for lab in np.atleast_1d(strain_nodes):
+                if isinstance(lab, str | bytes) or not _is_integer(lab):
+                    raise InputError(f"{self.source}: strain node {lab} is not an integer node label")
                 if int(lab) not in lookup:
                     raise InputError(f"{self.source}: strain node {int(lab)} is not in the model")
                 idx.append(lookup[int(lab)])
             pts = self.points[idx]
             eps = self.nodal_strain[:, idx, :]
         return ModalData(natural_frequency=self.natural_frequency,
-                         damping_ratio=np.broadcast_to(np.asarray(z, dtype=float), (self.n_modes,)).copy(),
+                         damping_ratio=np.broadcast_to(z.ravel(), (self.n_modes,)).copy(),
                          a=self.a, strain_points=pts, modal_strain=eps, labels=tuple(self.labels),
                          source=self.source)
 
@@ -146,35 +164,74 @@ class ImportedModes:
 # ---------------------------------------------------------------------------------------------
 # text parsing
 # ---------------------------------------------------------------------------------------------
-def _read_table(path: Path, min_cols: int) -> tuple[np.ndarray, np.ndarray]:
-    """Numeric rows of a text export → (array (rows, cols), 1-based line numbers)."""
+def _check_file(path: Path) -> None:
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory, not a file")
     if not path.is_file():
         raise InputError(f"{path}: file not found")
-    rows, lines, ncol = [], [], None
-    with open(path, encoding="utf-8", errors="replace") as fh:
-        for ln, raw in enumerate(fh, start=1):
-            s = raw.strip()
-            if not s or s.startswith("**") or s.startswith("#"):
+
+
+def _text_lines(path: Path):
+    """(1-based line number, text) of a text file.
+
+    Decoded as UTF-8 line by line (a BOM is dropped), so a Latin-1 degree sign in a comment line
+    does no harm while one in a data line is reported with its line, not misread.
+    """
+    _check_file(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    for ln, raw in enumerate(data.splitlines(), start=1):
+        try:
+            yield ln, raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            if raw.lstrip().startswith((b"**", b"#")) and not _META.match(raw.decode("utf-8", errors="replace")):
                 continue
-            fields = [f for f in _SPLIT.split(s) if f]
-            try:
-                vals = [float(f) for f in fields]
-            except ValueError:
-                bad = next(f for f in fields if not _is_float(f))
-                raise InputError(f"{path}, line {ln}: non-numeric field {bad!r}") from None
-            if not all(math.isfinite(v) for v in vals):
-                raise InputError(f"{path}, line {ln}: NaN or infinite value")
-            if ncol is None:
-                ncol = len(vals)
-                if ncol < min_cols:
-                    raise InputError(f"{path}, line {ln}: {ncol} columns, at least {min_cols} needed")
-            elif len(vals) != ncol:
-                raise InputError(f"{path}, line {ln}: {len(vals)} columns, expected {ncol} as on the first line")
-            rows.append(vals)
-            lines.append(ln)
+            raise InputError(f"{path}, line {ln}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at column "
+                             f"{exc.start + 1})") from None
+
+
+def _short(field: str) -> str:
+    return repr(field if len(field) <= 40 else field[:40] + "…")
+
+
+def _read_table(path: Path, min_cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """Numeric rows of a text export → (array (rows, cols), 1-based line numbers)."""
+    rows, lines, ncol = [], [], None
+    for ln, raw in _text_lines(path):
+        s = raw.strip()
+        if not s or s.startswith("**") or s.startswith("#"):
+            continue
+        fields = [f for f in _SPLIT.split(s) if f]
+        try:
+            vals = [float(f) for f in fields]
+        except ValueError:
+            bad = next(f for f in fields if not _is_float(f))
+            raise InputError(f"{path}, line {ln}: non-numeric field {_short(bad)}") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(f"{path}, line {ln}: NaN or infinite value")
+        if ncol is None:
+            ncol = len(vals)
+            if ncol < min_cols:
+                raise InputError(f"{path}, line {ln}: {ncol} columns, at least {min_cols} needed")
+        elif len(vals) != ncol:
+            raise InputError(f"{path}, line {ln}: {len(vals)} columns, expected {ncol} as on the first line")
+        rows.append(vals)
+        lines.append(ln)
     if not rows:
         raise InputError(f"{path}: no data lines")
     return np.array(rows), np.array(lines)
+
+
+def _is_integer(v) -> bool:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(f) and f == int(f)
 
 
 def _is_float(s: str) -> bool:
@@ -212,14 +269,50 @@ def _align(ref_path: Path, ref: np.ndarray, path: Path, lab: np.ndarray, lines: 
     return np.array([pos[int(v)] for v in ref])
 
 
-def _check_normalised(source: str, norm: np.ndarray, tol: float | None) -> None:
-    if tol is None:
-        return
-    bad = np.nonzero(np.abs(norm - 1.0) > tol)[0]
-    if bad.size:
-        k = int(bad[0])
-        raise InputError(f"{source}: mode {k + 1} is not mass-normalised (sum phi^2 dm = {norm[k]:.4g}, "
-                         f"expected 1 +- {tol:g}); select 'normalize with respect to mass matrix' (Sec. 2.3.1)")
+def _check_modes(source: str, out: ImportedModes, tol: float | None) -> ImportedModes:
+    """Checks every reader makes on what it read (see the module notes); returns ``out``."""
+    if out.n_modes < 1:
+        raise InputError(f"{source}: no modes")
+    if out.nodal_mass.size < 1:
+        raise InputError(f"{source}: no nodes")
+    w = out.natural_frequency
+    if np.any(w <= 0):
+        k = int(np.argmax(w <= 0))
+        raise InputError(f"{source}: natural frequency of mode {k + 1} is {w[k] / (2 * math.pi):g} Hz; "
+                         "every natural frequency must be > 0 (a clamped wing has no rigid-body mode)")
+    z = out.damping_ratio
+    if z is not None and np.any(z < 0):
+        k = int(np.argmax(z < 0))
+        raise InputError(f"{source}: damping ratio of mode {k + 1} is {z[k]:g}; must be >= 0")
+    if not np.sum(out.nodal_mass) > 0:
+        raise InputError(f"{source}: the nodal masses are all zero (total mass must be > 0)")
+    phi = out.nodal_shape
+    for k in range(out.n_modes):
+        if not np.any(phi[:, k]):
+            raise InputError(f"{source}: mode {k + 1} is zero at every node")
+        for j in range(k):
+            if np.array_equal(phi[:, j], phi[:, k]):
+                raise InputError(f"{source}: modes {j + 1} and {k + 1} have the same shape (a mode given twice)")
+    if tol is not None:
+        gram = phi.T @ (out.nodal_mass[:, None] * phi)
+        norm = np.diag(gram)
+        bad = np.nonzero(np.abs(norm - 1.0) > tol)[0]
+        if bad.size:
+            k = int(bad[0])
+            raise InputError(f"{source}: mode {k + 1} is not mass-normalised (sum phi^2 dm = {norm[k]:.4g}, "
+                             f"expected 1 +- {tol:g}); select 'normalize with respect to mass matrix' (Sec. 2.3.1)")
+        off = np.abs(gram - np.diag(norm))
+        if np.any(off > tol):
+            j, k = np.unravel_index(int(np.argmax(off)), off.shape)
+            j, k = sorted((int(j), int(k)))
+            raise InputError(f"{source}: modes {j + 1} and {k + 1} are not mass-orthogonal (sum phi_j phi_k dm = "
+                             f"{gram[j, k]:.4g}, expected 0 +- {tol:g}): a mode repeated or mixed with another?")
+    return out
+
+
+def _check_tolerance(tol) -> None:
+    if tol is not None and not (isinstance(tol, int | float) and math.isfinite(tol) and tol >= 0):
+        raise InputError(f"normalisation_tolerance must be None or a finite number >= 0, got {tol!r}")
 
 
 def read_abaqus_exports(directory, *, natural_frequency_hz=None, n_modes: int | None = None,
@@ -248,7 +341,16 @@ def read_abaqus_exports(directory, *, natural_frequency_hz=None, n_modes: int | 
     ImportedModes
     """
     d = Path(directory)
-    cols = dict(DEFAULT_COLUMNS, **(columns or {}))
+    if not d.is_dir():
+        raise InputError(f"{d}: {'not a directory' if d.exists() else 'directory not found'}")
+    cols = _columns(columns)
+    for name, v in (("length_scale", length_scale), ("mass_scale", mass_scale)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
+            raise InputError(f"{name} must be a finite number > 0, got {v!r}")
+    _check_tolerance(normalisation_tolerance)
+    if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, int | np.integer)
+                                or n_modes < 1):
+        raise InputError(f"n_modes must be None or an integer >= 1, got {n_modes!r}")
     gpath, mpath = d / "Wing_Geometry.txt", d / "Nodal_Mass.txt"
     geo, gl = _read_table(gpath, 3)
     labels = _labels(gpath, geo, gl)
@@ -256,12 +358,9 @@ def read_abaqus_exports(directory, *, natural_frequency_hz=None, n_modes: int | 
     mas, ml = _read_table(mpath, 2)
     order = _align(gpath, labels, mpath, _labels(mpath, mas, ml), ml)
     dm = np.abs(mas[order, 1]) * mass_scale
-    if n_modes is None:
-        n_modes = 0
-        while (d / f"Mode{n_modes + 1}.txt").is_file():
-            n_modes += 1
-    if n_modes < 1:
-        raise InputError(f"{d}: no Mode1.txt found")
+    auto = n_modes is None
+    if auto:
+        n_modes = _count_mode_files(d)
     shapes, strains = [], []
     for k in range(1, n_modes + 1):
         p = d / f"Mode{k}.txt"
@@ -283,21 +382,59 @@ def read_abaqus_exports(directory, *, natural_frequency_hz=None, n_modes: int | 
             raise InputError(f"{d}: give natural_frequency_hz or a Frequencies.txt (one value in Hz per line)")
         ft, fl = _read_table(fpath, 1)
         f = ft[:, -1]
-        if f.size < n_modes:
-            raise InputError(f"{fpath}: {f.size} frequencies for {n_modes} modes")
+        # with n_modes given, extra frequencies belong to modes deliberately left out
+        if f.size < n_modes or (auto and f.size != n_modes):
+            raise InputError(f"{fpath}: {f.size} frequencies for {n_modes} mode files (Mode1.txt … "
+                             f"Mode{n_modes}.txt)")
         if np.any(f <= 0):
             raise InputError(f"{fpath}, line {fl[np.argmax(f <= 0)]}: frequency must be > 0")
         f = f[:n_modes]
     else:
-        f = np.asarray(natural_frequency_hz, dtype=float).ravel()
+        try:
+            f = np.asarray(natural_frequency_hz, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise InputError(f"natural_frequency_hz must be {n_modes} positive numbers, "
+                             f"got {natural_frequency_hz!r}") from None
         if f.size != n_modes or not np.all(np.isfinite(f)) or np.any(f <= 0):
             raise InputError(f"natural_frequency_hz must be {n_modes} positive numbers, got {f.tolist()}")
     out = ImportedModes(node_labels=labels, points=xy, nodal_mass=dm, nodal_shape=np.stack(shapes, axis=1),
                         natural_frequency=2.0 * math.pi * f,
                         nodal_strain=np.stack(strains, axis=0) if strains else None,
                         source=f"ABAQUS text exports in {d}")
-    _check_normalised(str(d), out.mass_norm, normalisation_tolerance)
-    return out
+    return _check_modes(str(d), out, normalisation_tolerance)
+
+
+def _columns(columns) -> dict:
+    """The column map, checked: known keys, integers >= 2 (column 1 is the node label), distinct."""
+    if columns is None:
+        return dict(DEFAULT_COLUMNS)
+    if not isinstance(columns, dict):
+        raise InputError(f"columns must be a dict with keys {', '.join(DEFAULT_COLUMNS)}, got {columns!r}")
+    unknown = [k for k in columns if k not in DEFAULT_COLUMNS]
+    if unknown:
+        raise InputError(f"columns: unknown key {unknown[0]!r}; allowed: {', '.join(DEFAULT_COLUMNS)}")
+    cols = dict(DEFAULT_COLUMNS, **columns)
+    for k, v in cols.items():
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 2:
+            raise InputError(f"columns[{k!r}] must be a 1-based column >= 2 (column 1 is the node label), got {v!r}")
+    if len(set(cols.values())) != len(cols):
+        raise InputError(f"columns must name distinct columns, got {cols}")
+    return cols
+
+
+def _count_mode_files(d: Path) -> int:
+    """Number of consecutive ``ModeK.txt`` from K = 1; a gap in the numbering is an error."""
+    numbers = sorted(int(m.group(1)) for f in d.iterdir() if (m := _MODE_FILE.match(f.name)) and f.is_file())
+    n = 0
+    while n + 1 in numbers:
+        n += 1
+    if n < 1:
+        raise InputError(f"{d}: no Mode1.txt found")
+    later = [k for k in numbers if k > n]
+    if later:
+        raise InputError(f"{d / f'Mode{n + 1}.txt'}: file not found, but {d / f'Mode{later[0]}.txt'} exists; "
+                         "mode files must be numbered 1, 2, 3, … without gaps (or pass n_modes)")
+    return n
 
 
 def _fmt(v) -> str:
@@ -358,54 +495,71 @@ def write_npz(path, modes) -> Path:
 def read_npz(path, *, normalisation_tolerance: float | None = 0.5) -> ImportedModes:
     """Read the NPZ layout of the module notes."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: file not found")
+    _check_file(p)
+    _check_tolerance(normalisation_tolerance)
     try:
         z = np.load(p, allow_pickle=False)
     except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
-        raise InputError(f"{p}: not a readable .npz file ({exc})") from exc
+        raise InputError(f"{p}: not a readable .npz file ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise InputError(f"{p}: a single array (.npy), not an .npz archive; write the layout with "
+                         "numpy.savez(path, nodes_m=..., nodal_mass_kg=..., mode_shapes=..., "
+                         "natural_frequency_rad_s=...) or flapopt.fem.io.write_npz")
+    with z:
+        return _npz_modes(p, z, normalisation_tolerance)
 
-    def get(key, ndim, required=True):
+
+def _npz_modes(p: Path, z, tol) -> ImportedModes:
+    def get(key, shape, required=True, kinds="iuf"):
+        """z[key] checked for dtype kind, finiteness and ``shape`` (None entries: any length)."""
         if key not in z.files:
             if required:
-                raise InputError(f"{p}: key {key!r} missing (has {', '.join(z.files)})")
+                raise InputError(f"{p}: key {key!r} missing (has {', '.join(z.files) or 'no keys'})")
             return None
-        v = z[key]
-        if key != "labels":
-            try:
-                v = np.asarray(v, dtype=float)
-            except ValueError as exc:
-                raise InputError(f"{p}, key {key!r}: non-numeric data") from exc
+        try:
+            v = z[key]
+        except ValueError as exc:  # object arrays need pickle, which is never enabled for a data file
+            raise InputError(f"{p}, key {key!r}: object (pickled) array, which is not loaded for safety; "
+                             "store numbers, or fixed-width strings (numpy dtype 'U') for labels") from exc
+        except Exception as exc:  # noqa: BLE001 - a damaged member of the archive
+            raise InputError(f"{p}, key {key!r}: unreadable ({type(exc).__name__}: {exc})") from exc
+        if v.dtype.kind not in kinds:
+            want = "numbers" if kinds == "iuf" else ("integers" if kinds == "iu" else "strings")
+            raise InputError(f"{p}, key {key!r}: dtype {v.dtype} but {want} are needed")
+        if kinds != "U":
+            v = np.asarray(v, dtype=float) if kinds == "iuf" else v
             if not np.all(np.isfinite(v)):
                 bad = np.argwhere(~np.isfinite(v))[0].tolist()
                 raise InputError(f"{p}, key {key!r}, entry {bad}: NaN or infinite value")
-        if v.ndim != ndim:
-            raise InputError(f"{p}, key {key!r}: expected {ndim} dimensions, got shape {v.shape}")
+        if v.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, v.shape, strict=True)):
+            want = "(" + ", ".join("*" if n is None else str(n) for n in shape) + ("," if len(shape) == 1 else "") + ")"
+            raise InputError(f"{p}, key {key!r}: shape {v.shape}, expected {want}")
         return v
 
-    xy = get("nodes_m", 2)
-    dm = get("nodal_mass_kg", 1)
-    phi = get("mode_shapes", 2)
-    w = get("natural_frequency_rad_s", 1)
-    n_nodes, n = xy.shape[0], w.size
-    if xy.shape[1] != 2:
-        raise InputError(f"{p}, key 'nodes_m': shape {xy.shape}, expected (N, 2)")
+    xy = get("nodes_m", (None, 2))
+    n_nodes = xy.shape[0]
+    dm = get("nodal_mass_kg", (None,))
     if dm.shape != (n_nodes,):
         raise InputError(f"{p}, key 'nodal_mass_kg': {dm.size} nodes, 'nodes_m' has {n_nodes} (node count mismatch)")
-    if phi.shape != (n_nodes, n):
-        raise InputError(f"{p}, key 'mode_shapes': shape {phi.shape}, expected ({n_nodes}, {n})")
-    eps = get("nodal_strain", 3, required=False)
-    if eps is not None and eps.shape != (n, n_nodes, 3):
-        raise InputError(f"{p}, key 'nodal_strain': shape {eps.shape}, expected ({n}, {n_nodes}, 3)")
-    lab = get("node_labels", 1, required=False)
-    lab = np.arange(1, n_nodes + 1) if lab is None else lab.astype(np.int64)
-    names = z["labels"].tolist() if "labels" in z.files else []
-    zeta = get("damping_ratio", 1, required=False)
+    w = get("natural_frequency_rad_s", (None,))
+    n = w.size
+    phi = get("mode_shapes", (n_nodes, n))
+    eps = get("nodal_strain", (n, n_nodes, 3), required=False)
+    lab = get("node_labels", (n_nodes,), required=False, kinds="iu")
+    if lab is None:
+        lab = np.arange(1, n_nodes + 1)
+    else:
+        lab = lab.astype(np.int64)
+        uniq, counts = np.unique(lab, return_counts=True)
+        if np.any(counts > 1):
+            raise InputError(f"{p}, key 'node_labels': node {int(uniq[np.argmax(counts > 1)])} appears twice")
+    names = get("labels", (n,), required=False, kinds="U")
+    names = [] if names is None else [str(v) for v in names.tolist()]
+    zeta = get("damping_ratio", (n,), required=False)
     out = ImportedModes(node_labels=lab, points=xy, nodal_mass=np.abs(dm), nodal_shape=phi, natural_frequency=w,
-                        nodal_strain=eps, damping_ratio=zeta, labels=tuple(s for s in names) if any(names) else (),
+                        nodal_strain=eps, damping_ratio=zeta, labels=tuple(names) if any(names) else (),
                         source=str(p))
-    _check_normalised(str(p), out.mass_norm, normalisation_tolerance)
-    return out
+    return _check_modes(str(p), out, tol)
 
 
 def write_csv(path, modes) -> Path:
@@ -431,45 +585,48 @@ def write_csv(path, modes) -> Path:
     return Path(path)
 
 
+_CSV_COLUMN = re.compile(r"(phi|eps_x|eps_y|gamma_xy)_([1-9]\d*)$")
+
+
 def read_csv(path, *, normalisation_tolerance: float | None = 0.5) -> ImportedModes:
     """Read the CSV layout of the module notes."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: file not found")
+    _check_tolerance(normalisation_tolerance)
     meta, header, rows, lines = {}, None, [], []
-    with open(p, encoding="utf-8", errors="replace") as fh:
-        for ln, raw in enumerate(fh, start=1):
-            s = raw.strip()
-            if not s:
-                continue
-            if s.startswith("#"):
-                m = re.match(r"#\s*(natural_frequency_hz|damping_ratio)\s*:\s*(.*)$", s)
-                if m:
-                    try:
-                        meta[m.group(1)] = np.array([float(v) for v in _SPLIT.split(m.group(2).strip()) if v])
-                    except ValueError:
-                        raise InputError(f"{p}, line {ln}: non-numeric {m.group(1)}") from None
-                continue
-            fields = [f.strip() for f in s.split(",")]
-            if header is None:
-                header = fields
-                need = ["node", "x_m", "y_m", "nodal_mass_kg", "phi_1"]
-                miss = [c for c in need if c not in header]
-                if miss:
-                    raise InputError(f"{p}, line {ln}: header lacks column(s) {', '.join(miss)}")
-                continue
-            if len(fields) != len(header):
-                raise InputError(f"{p}, line {ln}: {len(fields)} columns, header has {len(header)}")
-            try:
-                vals = [float(f) for f in fields]
-            except ValueError:
-                bad = next(f for f in fields if not _is_float(f))
-                raise InputError(f"{p}, line {ln}: non-numeric field {bad!r}") from None
-            if not all(math.isfinite(v) for v in vals):
-                col = header[next(i for i, v in enumerate(vals) if not math.isfinite(v))]
-                raise InputError(f"{p}, line {ln}: NaN or infinite value in column {col!r}")
-            rows.append(vals)
-            lines.append(ln)
+    for ln, raw in _text_lines(p):
+        s = raw.strip()
+        if not s:
+            continue
+        if s.startswith("#"):
+            m = _META.match(s)
+            if m:
+                key = m.group(1)
+                if key in meta:
+                    raise InputError(f"{p}, line {ln}: a second '# {key}:' line")
+                try:
+                    vals = np.array([float(v) for v in _SPLIT.split(m.group(2).strip()) if v])
+                except ValueError:
+                    raise InputError(f"{p}, line {ln}: non-numeric {key}") from None
+                if not np.all(np.isfinite(vals)):
+                    raise InputError(f"{p}, line {ln}: NaN or infinite {key}")
+                meta[key] = vals
+            continue
+        fields = [f.strip() for f in s.split(",")]
+        if header is None:
+            header = _csv_header(p, ln, fields)
+            continue
+        if len(fields) != len(header):
+            raise InputError(f"{p}, line {ln}: {len(fields)} columns, header has {len(header)}")
+        try:
+            vals = [float(f) for f in fields]
+        except ValueError:
+            bad = next(f for f in fields if not _is_float(f))
+            raise InputError(f"{p}, line {ln}: non-numeric field {_short(bad)}") from None
+        if not all(math.isfinite(v) for v in vals):
+            col = header[next(i for i, v in enumerate(vals) if not math.isfinite(v))]
+            raise InputError(f"{p}, line {ln}: NaN or infinite value in column {col!r}")
+        rows.append(vals)
+        lines.append(ln)
     if header is None or not rows:
         raise InputError(f"{p}: no header or no data rows")
     if "natural_frequency_hz" not in meta:
@@ -484,12 +641,14 @@ def read_csv(path, *, normalisation_tolerance: float | None = 0.5) -> ImportedMo
         raise InputError(f"{p}: {f.size} natural frequencies for {n} mode columns (all must be > 0)")
     lab = _labels(p, tab[:, [col["node"]]], np.array(lines))
     eps = None
-    if "eps_x_1" in col:
-        try:
-            eps = np.stack([np.stack([tab[:, col[f"{c}_{k + 1}"]] for c in ("eps_x", "eps_y", "gamma_xy")], axis=1)
-                            for k in range(n)], axis=0)
-        except KeyError as exc:
-            raise InputError(f"{p}: strain column {exc.args[0]!r} missing") from None
+    if any(c.startswith(("eps_", "gamma_")) for c in header):
+        missing = [f"{c}_{k + 1}" for k in range(n) for c in ("eps_x", "eps_y", "gamma_xy")
+                   if f"{c}_{k + 1}" not in col]
+        if missing:
+            raise InputError(f"{p}: strain column {missing[0]!r} missing (strains need eps_x_k, eps_y_k, gamma_xy_k "
+                             "for every mode)")
+        eps = np.stack([np.stack([tab[:, col[f"{c}_{k + 1}"]] for c in ("eps_x", "eps_y", "gamma_xy")], axis=1)
+                        for k in range(n)], axis=0)
     zeta = meta.get("damping_ratio")
     if zeta is not None and zeta.size != n:
         raise InputError(f"{p}: {zeta.size} damping ratios for {n} modes")
@@ -497,5 +656,33 @@ def read_csv(path, *, normalisation_tolerance: float | None = 0.5) -> ImportedMo
                         nodal_mass=np.abs(tab[:, col["nodal_mass_kg"]]),
                         nodal_shape=tab[:, [col[f"phi_{k + 1}"] for k in range(n)]],
                         natural_frequency=2 * math.pi * f, nodal_strain=eps, damping_ratio=zeta, source=str(p))
-    _check_normalised(str(p), out.mass_norm, normalisation_tolerance)
-    return out
+    return _check_modes(str(p), out, normalisation_tolerance)
+
+
+def _csv_header(p: Path, ln: int, fields: list[str]) -> list[str]:
+    """The header row, checked: required columns, no duplicates, no unknown names, no gaps in k."""
+    need = ["node", "x_m", "y_m", "nodal_mass_kg", "phi_1"]
+    miss = [c for c in need if c not in fields]
+    if miss:
+        raise InputError(f"{p}, line {ln}: header lacks column(s) {', '.join(miss)}")
+    seen = set()
+    modes = {}
+    for c in fields:
+        if c in seen:
+            raise InputError(f"{p}, line {ln}: column {c!r} appears twice")
+        seen.add(c)
+        m = _CSV_COLUMN.match(c)
+        if m:
+            modes.setdefault(m.group(1), []).append(int(m.group(2)))
+        elif c not in need:
+            raise InputError(f"{p}, line {ln}: unknown column {c!r} (allowed: node, x_m, y_m, nodal_mass_kg, "
+                             "phi_K, eps_x_K, eps_y_K, gamma_xy_K)")
+    n = max(modes["phi"])
+    gap = [k for k in range(1, n + 1) if k not in modes["phi"]]
+    if gap:
+        raise InputError(f"{p}, line {ln}: column 'phi_{gap[0]}' missing but 'phi_{n}' present "
+                         "(modes must be numbered 1, 2, … without gaps)")
+    extra = [f"{kind}_{k}" for kind, ks in modes.items() for k in ks if k > n]
+    if extra:
+        raise InputError(f"{p}, line {ln}: column {extra[0]!r} belongs to no mode (only phi_1 … phi_{n})")
+    return fields
