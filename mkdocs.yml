@@ -18,6 +18,7 @@ nav:
       - Transcription and the hover problem: transcription.md
       - Conventions and seed slips: conventions.md
       - Validation against the seed: validation.md
+      - What success means: success.md
   - Developer guide: developer.md
   - API reference:
       - kinematics: api/kinematics.md

@@ -8,6 +8,7 @@ failed or went non-finite. The CLI maps the first to exit status 2, the second t
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import tempfile
@@ -203,3 +204,18 @@ def decode_utf8(where: str, data: bytes) -> str:
         line = data.count(b"\n", 0, exc.start) + 1
         raise InputError(f"{where}, line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); "
                          "save the file as UTF-8") from None
+
+
+@contextlib.contextmanager
+def naming_path(path):
+    """Attach ``path`` to an ``OSError`` raised without a file name (a full disk shows on flush).
+
+    The CLI prints an OSError as ``path: reason``; an error from ``close()`` carries no path, so
+    the writer names the one it was writing.
+    """
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None:
+            exc.filename = str(path)
+        raise

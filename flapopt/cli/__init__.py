@@ -21,6 +21,7 @@ import argparse
 import errno
 import importlib
 import pkgutil
+import re
 import sys
 
 from flapopt.errors import ComputeError, InputError
@@ -29,10 +30,20 @@ from flapopt.errors import ComputeError, InputError
 PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
 
 _MAX_LINE = 600
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports bad arguments as one clear line and exit status 2."""
+    """argparse that reports bad arguments as one clear line and exit status 2.
+
+    Also reads ``-1e9``, ``-2.5E-3``, ``-inf`` and ``-nan`` as (negative) option values, so that a
+    negative value in scientific notation is refused by the range check that names it instead of
+    argparse's "expected one argument" (argparse only knows ``-1`` and ``-0.5``).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
         sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")

@@ -32,7 +32,7 @@ import sys
 
 import numpy as np
 
-from flapopt.errors import InputError, check_finite_result, check_int_range, check_output_file
+from flapopt.errors import InputError, check_finite_result, check_int_range, check_output_file, naming_path
 
 PLANFORMS = ("semi-ellipse", "triangle", "rectangle")
 LENGTH_RANGE_MM = (0.01, 10_000.0)
@@ -209,6 +209,7 @@ def _plot(res, path: str) -> None:
         fig.colorbar(cs, ax=ax, shrink=0.7, label="phi (1/sqrt(kg))")
     fig.tight_layout()
     try:
-        fig.savefig(path, dpi=110)  # an OSError here (disk full) is a runtime fault: the CLI says so, exit 1
+        with naming_path(path):  # an OSError here (disk full) is a runtime fault: the CLI says so, exit 1
+            fig.savefig(path, dpi=110)
     finally:
         plt.close(fig)

@@ -17,7 +17,7 @@ import json
 import pathlib
 import sys
 
-from flapopt.errors import InputError, check_output_dir
+from flapopt.errors import InputError, check_output_dir, naming_path
 
 
 def register(sub) -> None:
@@ -58,8 +58,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--out must name a directory, got an empty string")
     out = check_output_dir("--out", pathlib.Path(args.out))  # before any study runs: a typo costs nothing
     ctx = Context(fast=args.fast, out=out, figures=not args.no_figures)
-    results = run_studies(names, ctx, progress=sys.stderr.isatty() or not args.json)
-    md = write_report(results, ctx)
+    with naming_path(out):  # a full disk while writing the report: one line naming --out, exit 1
+        results = run_studies(names, ctx, progress=sys.stderr.isatty() or not args.json)
+        md = write_report(results, ctx)
     if args.json:
         print(json.dumps(table(results), indent=1, default=float))
     else:

@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from flapopt.errors import ComputeError, InputError, check_input_file, check_output_file
+from flapopt.errors import ComputeError, InputError, check_input_file, check_output_file, naming_path
 
 
 def register(subparsers) -> None:
@@ -81,7 +81,8 @@ def run_design(args) -> int:
         except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:  # allowed input, failed numerics
             raise ComputeError(f"{name} axis: the design failed numerically ({type(exc).__name__}: {exc})") from exc
     if args.report:
-        report.write(reports, args.report)  # OSError here (disk full): one line via the CLI, exit 1
+        with naming_path(args.report):  # an OSError here (disk full): one line via the CLI, exit 1
+            report.write(reports, args.report)
     summary = {r.axis.name: r.summary() for r in reports}
     if args.json:
         sys.stdout.write(json.dumps(_clean(summary), indent=2, allow_nan=False) + "\n")
