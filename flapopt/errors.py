@@ -188,6 +188,8 @@ def check_input_file(name: str, path) -> Path:
         raise InputError(f"{name} {str(p)!r}: file not found")
     if p.is_dir():
         raise InputError(f"{name} {str(p)!r} is a directory, not a file")
+    if not p.is_file():
+        raise InputError(f"{name} {str(p)!r} is not a regular file (a device or a pipe?)")
     try:
         with open(p, "rb"):
             pass

@@ -142,9 +142,18 @@ def run(args: argparse.Namespace) -> int:
 
     pf = _planform(args)
     t = args.thickness_um * 1e-6
-    res = modal_analysis(pf, thickness=t, density=args.density_kg_m3, youngs_modulus=args.youngs_modulus_pa,
-                         poisson_ratio=args.poisson_ratio, n_modes=args.modes,
-                         mesh_size=None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3)
+    try:
+        res = modal_analysis(pf, thickness=t, density=args.density_kg_m3, youngs_modulus=args.youngs_modulus_pa,
+                             poisson_ratio=args.poisson_ratio, n_modes=args.modes,
+                             mesh_size=None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3)
+    except InputError as exc:  # the library names its own parameters; say which option to change
+        msg = str(exc)
+        if msg.startswith("n_modes"):
+            raise InputError(f"--modes {args.modes} {msg.split(' ', 3)[-1]}: lower --modes or refine "
+                             "--mesh-size-mm") from exc
+        if "mesh" in msg:
+            raise InputError(f"--mesh-size-mm: {msg}") from exc
+        raise
     exact = MassProperties.from_planform(pf, areal_density=args.density_kg_m3 * t)
     pad = np.zeros((res.n_modes, 1))
     out = {
