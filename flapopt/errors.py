@@ -9,6 +9,7 @@ failed or went non-finite. The CLI maps the first to exit status 2, the second t
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import tempfile
@@ -129,6 +130,19 @@ def _first_non_finite(value, key: str):
     return None
 
 
+def _path_check(check):
+    """Let a path check report any OSError of its probes (name too long, a symlink loop, …) as
+    :class:`InputError` naming the option and the path, instead of a stray OSError."""
+    @functools.wraps(check)
+    def wrapped(name: str, path) -> Path:
+        try:
+            return check(name, path)
+        except OSError as exc:
+            raise InputError(f"{name} {str(path)!r}: {exc.strerror or exc}") from exc
+    return wrapped
+
+
+@_path_check
 def check_output_file(name: str, path) -> Path:
     """Return ``path`` as a :class:`~pathlib.Path` if a file can be written there, else raise.
 
@@ -159,6 +173,7 @@ def check_output_file(name: str, path) -> Path:
     return p
 
 
+@_path_check
 def check_output_dir(name: str, path) -> Path:
     """Create the directory ``path`` (with parents) and check a file can be written in it.
 
@@ -181,6 +196,7 @@ def check_output_dir(name: str, path) -> Path:
     return p
 
 
+@_path_check
 def check_input_file(name: str, path) -> Path:
     """Return ``path`` if it is an existing, readable regular file; else raise naming it."""
     p = Path(path)

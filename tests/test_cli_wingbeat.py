@@ -124,3 +124,16 @@ def test_an_integrator_failure_is_one_line_exit_1(monkeypatch, capsys):
     assert main(["wingbeat", "--preset", "hawkmoth-ch5", "--n-times", "32"]) == 1
     line, = capsys.readouterr().err.strip().splitlines()
     assert "integration" in line and "CV_TOO_MUCH_WORK" in line
+
+
+def test_a_parametric_resonance_names_the_options_to_change(monkeypatch, capsys):
+    import flapopt.analysis.wingbeat as wbmod
+    from flapopt.errors import InputError
+
+    def resonant(*args, **kwargs):
+        raise InputError("the wing is at a parametric resonance (a Floquet multiplier equals 1)")
+
+    monkeypatch.setattr(wbmod, "evaluate_wingbeat", resonant)
+    assert main(["wingbeat", "--preset", "hawkmoth-ch5", "--n-times", "32"]) == 2
+    line, = capsys.readouterr().err.strip().splitlines()
+    assert "--natural-frequency-hz" in line and "parametric resonance" in line

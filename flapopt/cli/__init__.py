@@ -9,8 +9,8 @@ Exit status: 0 on success, 2 on bad input (one line on stderr), 1 on an internal
 
 * :class:`~flapopt.errors.InputError` (bad input) and argparse errors: exit 2;
 * an ``OSError`` that escaped a command: one line naming the path; exit 2 when the path is
-  the user's mistake (missing, is a directory, under a file, permission denied), 1 otherwise
-  (disk full, I/O error);
+  the user's mistake (missing, is a directory, under a file, permission denied, read-only file
+  system, name too long, symlink loop), 1 otherwise (disk full, I/O error);
 * :class:`~flapopt.errors.ComputeError` and any other exception: exit 1;
 * Ctrl-C: exit 130.
 """
@@ -28,6 +28,8 @@ from flapopt.errors import ComputeError, InputError
 
 #: OSErrors that mean "the path you gave is wrong" (exit 2); any other OSError is a runtime fault.
 PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
+PATH_ERRNOS = frozenset({errno.ENAMETOOLONG, errno.ELOOP, errno.EROFS})
+"""Further errnos of a bad path: a name too long, a symlink loop, a read-only file system."""
 
 _MAX_LINE = 600
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
@@ -102,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"{prog}: failed: {one_line(exc)}\n")
         return 1
     except OSError as exc:
-        bad_path = isinstance(exc, PATH_ERRORS)
+        bad_path = isinstance(exc, PATH_ERRORS) or exc.errno in PATH_ERRNOS
         sys.stderr.write(f"{prog}: {'error' if bad_path else 'failed'}: {one_line(_os_error_line(exc))}\n")
         return 2 if bad_path else 1
     except KeyboardInterrupt:

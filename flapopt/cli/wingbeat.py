@@ -157,6 +157,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         wb = evaluate_wingbeat(wing, kin, insect.coefficients, body_mass=insect.body_mass,
                                n_times=args.n_times, added_mass=not args.no_added_mass)
+    except InputError as exc:  # e.g. a parametric resonance: say which options change it
+        raise InputError(f"--natural-frequency-hz / --damping-ratio: {exc}") from exc
     except RuntimeError as exc:  # CVODES gave up: allowed input, failed computation
         last = [ln for ln in str(exc).splitlines() if ln.strip()][-1:] or [type(exc).__name__]
         raise ComputeError(f"time integration of the elastic wing failed: {last[0].strip()}") from exc
