@@ -197,6 +197,8 @@ CASES = [
                  "primary.trajectory[0].frequency_hz", id="stage-trajectory-frequency-tiny"),
     pytest.param(_toml('[[primary.trajectory]]\nname = "slow"\namplitude_deg = 10.0\nfrequency_hz = 0.02\n'),
                  "primary.trajectory[0].frequency_hz", id="stage-simulation-too-long"),
+    pytest.param(_toml('[[primary.trajectory]]\nname = "t"\namplitude_deg = 10.0\n' * 17), "primary.trajectory",
+                 id="stage-too-many-trajectories"),
     pytest.param(_toml("[primary.load]\nclamp_inertia_kgm2 = 1e300\n"), "primary.load.clamp_inertia_kgm2",
                  id="stage-inertia-huge"),
     pytest.param(_toml("[primary.load]\nwing_offset_x_m = -1e9\n"), "primary.load.wing_offset_x_m",
@@ -431,3 +433,13 @@ def test_reproduce_creates_a_nested_out_directory(tmp_path, monkeypatch, capsys)
     assert code == 0, err
     assert (out / "REPRODUCTION.md").is_file()
     assert not [p for p in out.iterdir() if p.name.startswith(".flapopt-write-test")]
+
+
+def test_reproduce_json_has_null_for_a_value_a_study_could_not_compute(tmp_path, monkeypatch, capsys):
+    import flapopt.studies.reproduce as rp
+
+    monkeypatch.setattr(rp, "STUDIES", {"one": ("one", lambda ctx: [rp.Row("one", "x", 1.0, float("nan"), "info")])})
+    code, out, err = _run(["reproduce", "--only", "one", "--out", str(tmp_path), "--no-figures", "--json"], capsys)
+    assert code == 0, err
+    assert "NaN" not in out
+    assert json.loads(out)[0]["flapopt"] is None

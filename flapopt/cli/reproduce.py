@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import pathlib
 import sys
 
@@ -46,6 +47,19 @@ def _names(only) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+def _json_safe(obj):
+    """``obj`` with every non-finite float (and numpy scalar of one) replaced by ``None``."""
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_safe(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, str):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
 def run(args: argparse.Namespace) -> int:
     from flapopt.studies.reproduce import STUDIES, Context, run_studies, table, write_report
 
@@ -61,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
     with naming_path(out):  # a full disk while writing the report: one line naming --out, exit 1
         results = run_studies(names, ctx, progress=sys.stderr.isatty() or not args.json)
         md = write_report(results, ctx)
-    if args.json:
-        print(json.dumps(table(results), indent=1, default=float))
+    if args.json:  # strict JSON: a value a study could not compute is null (the table's "n/a"), never NaN
+        print(json.dumps(_json_safe(table(results)), indent=1, default=float, allow_nan=False))
     else:
         for r in results:
             print(f"{r.name:18s} {r.status:8s} {r.seconds:7.1f} s  {len(r.rows)} rows  {r.message}")

@@ -434,6 +434,9 @@ def apply_overrides(config: StageConfig, data: dict) -> StageConfig:
             if group == "trajectory":
                 if not isinstance(sub, list) or not sub or not all(isinstance(t, dict) for t in sub):
                     raise InputError(f"{where} must be a non-empty array of tables [[{where}]]")
+                if len(sub) > MAX_TRAJECTORIES:
+                    raise InputError(f"{where}: {len(sub)} trajectories, at most {MAX_TRAJECTORIES} per axis "
+                                     "(each is simulated)")
                 parts["trajectories"] = tuple(_override(Trajectory(), t, f"{where}[{i}]")
                                               for i, t in enumerate(sub))
             elif group in _GROUPS:
@@ -451,6 +454,8 @@ def apply_overrides(config: StageConfig, data: dict) -> StageConfig:
     return config
 
 
+MAX_TRAJECTORIES = 16
+"""Most ``[[axis.trajectory]]`` tables per axis (each one is a full tracking simulation)."""
 MAX_SIMULATION_STEPS = 1_000_000
 """Most sub-steps one simulated run may take (≈ 25 s; the default 5 Hz roll takes 12 000)."""
 TRACKING_PERIODS = 6
