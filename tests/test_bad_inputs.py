@@ -427,7 +427,7 @@ def test_a_catalogue_motor_name_brings_its_values():
 def test_reproduce_creates_a_nested_out_directory(tmp_path, monkeypatch, capsys):
     import flapopt.studies.reproduce as rp
 
-    monkeypatch.setattr(rp, "STUDIES", {"one": ("one", lambda ctx: [rp.Row("one", "x", 1.0, 1.0)])})
+    monkeypatch.setattr(rp, "STUDIES", {"one": ("one", lambda ctx: [rp.Row("one", "x", "a claim", 1.0)])})
     out = tmp_path / "a" / "b" / "c"
     code, _, err = _run(["reproduce", "--only", "one", "--out", str(out), "--no-figures"], capsys)
     assert code == 0, err
@@ -438,7 +438,7 @@ def test_reproduce_creates_a_nested_out_directory(tmp_path, monkeypatch, capsys)
 def test_reproduce_json_has_null_for_a_value_a_study_could_not_compute(tmp_path, monkeypatch, capsys):
     import flapopt.studies.reproduce as rp
 
-    monkeypatch.setattr(rp, "STUDIES", {"one": ("one", lambda ctx: [rp.Row("one", "x", 1.0, float("nan"), "info")])})
+    monkeypatch.setattr(rp, "STUDIES", {"one": ("one", lambda ctx: [rp.Row("one", "x", "a claim", float("nan"))])})
     code, out, err = _run(["reproduce", "--only", "one", "--out", str(tmp_path), "--no-figures", "--json"], capsys)
     assert code == 0, err
     assert "NaN" not in out
