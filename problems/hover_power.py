@@ -21,7 +21,7 @@ import sys
 import numpy as np
 
 from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
-from flapopt.design.hover import HoverProblem, HoverSpec, summarise
+from flapopt.design.hover import PARAMETER_RANGES, HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search
 from flapopt.design.hover_sweeps import sweep_natural_frequency
 from flapopt.ocp import Solution
@@ -127,6 +127,17 @@ class _BatchHover:
 
     parameters = {"natural_frequency_hz": None, "frequency_hz": 25.0, "body_mass_kg": 1.648e-3,
                   "damping_ratio": 0.01}
+    # checked by flapopt batch for every expanded case before any solve (docs/batch.md)
+    parameter_info = {
+        "natural_frequency_hz": {"type": "number", "ge": 1.0, "le": 500.0, "unit": "Hz",
+                                 "doc": "fixed first natural frequency (None: optimised)"},
+        "frequency_hz": {"type": "number", "ge": PARAMETER_RANGES["frequency_hz"][0],
+                         "le": PARAMETER_RANGES["frequency_hz"][1], "unit": "Hz"},
+        "body_mass_kg": {"type": "number", "ge": PARAMETER_RANGES["body_mass"][0],
+                         "le": PARAMETER_RANGES["body_mass"][1], "unit": "kg"},
+        "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
+    }
+    default_time_limit_s = 120.0  # a cold hover solve takes ~0.1 s; 150 iterations at most a few s
 
     def __init__(self, intervals: int = 40, degree: int = 3, objective: str = "rms"):
         self.problem = HoverProblem(spec=HoverSpec(objective=objective), intervals=intervals, degree=degree,

@@ -15,6 +15,10 @@ structure as ``factory(**fixed_settings)`` and returns an object with
     pass the previous result back as ``warm_start`` (the Solution itself, or the dict with
     its extra keys).
 
+Optional attributes (see ``docs/batch.md``): ``parameter_info`` (name -> type and range rules,
+checked for every expanded case before any solve), ``validate(params)`` (raise to refuse a
+parameter set) and ``default_time_limit_s``.
+
 A script reference names a Python file (relative to the spec file, else to the current
 directory) that defines a module-level ``build_problem(**fixed_settings)``.
 """

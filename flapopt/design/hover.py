@@ -54,7 +54,7 @@ REVERSAL_CLEARANCE = 0.37
 """Grid offset (fraction of an interval): harmonic strokes reverse at t = T/4 and 3T/4, where the flow
 speed vanishes; with this offset no node falls there for any N (the aerodynamics are regularised there
 as well, :mod:`flapopt.model.aero`)."""
-PARAMETER_RANGES = {"body_mass": (1e-7, 10.0), "frequency_hz": (0.5, 2000.0), "damping_ratio": (0.0, 1.0)}
+PARAMETER_RANGES = {"body_mass": (1e-7, 10.0), "frequency_hz": (0.1, 2000.0), "damping_ratio": (0.0, 1.0)}
 """Allowed physical ranges of the fixed parameters (kg, Hz, –): insects and insect-scale robots."""
 
 
