@@ -11,7 +11,8 @@ Exit status: 0 on success, 2 on bad input (one line on stderr), 1 on an internal
 * an ``OSError`` that escaped a command: one line naming the path; exit 2 when the path is
   the user's mistake (missing, is a directory, under a file, permission denied, read-only file
   system, name too long, symlink loop), 1 otherwise (disk full, I/O error);
-* :class:`~flapopt.errors.FlapoptRuntimeError` (a computation, the solver or the physics failed on accepted input) and any other exception: exit 1;
+* :class:`~flapopt.errors.FlapoptRuntimeError` (a computation, the solver or the physics failed
+  on accepted input) and any other exception: exit 1;
 * Ctrl-C: exit 130.
 """
 
