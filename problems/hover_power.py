@@ -36,8 +36,8 @@ def parse_args(argv=None):
     p.add_argument("--objective", default="rms", choices=["rms", "mean_positive", "peak"])
     p.add_argument("--out", default="results/hover_power", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the figures and the omega_1 sweeps")
-    p.add_argument("--compiled", action="store_true",
-                   help="C-compiled NLP functions: ~2x faster solves; the first run compiles for minutes, then cached")
+    p.add_argument("--kernels", choices=["compiled", "interpreted", "expanded"], default=None,
+                   help="how the NLP is evaluated (default compiled per-interval kernels, cached; see docs/performance.md)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
     if not 1 <= a.starts <= 1000:
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
 
     # 1. the elastic-wing problem (Table 5.1 hawkmoth), built once
     elastic = HoverProblem(spec=HoverSpec(objective=args.objective), intervals=args.intervals,
-                           degree=args.degree, ipopt_options={"ipopt.max_iter": 150}, compiled=args.compiled)
+                           degree=args.degree, ipopt_options={"ipopt.max_iter": 150}, kernels=args.kernels)
 
     # 2. global search for the best stable optimum, re-checked in the time domain
     search = global_search(elastic, starts=args.starts, seed=args.seed)

@@ -239,7 +239,8 @@ def test_guess_from_a_solution_on_another_grid(osc):
     assert a.success and a.objective == pytest.approx(fine.solve().objective, rel=1e-8)
 
 
-def test_compiled_nlp_gives_the_same_solution(tmp_path, monkeypatch):
+@pytest.mark.parametrize("family", ["radau", "legendre"])
+def test_every_kernel_mode_gives_the_same_solution(tmp_path, monkeypatch, family):
     if shutil.which("cc") is None and shutil.which("gcc") is None:
         pytest.skip("no C compiler on this machine")
     monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
@@ -249,28 +250,40 @@ def test_compiled_nlp_gives_the_same_solution(tmp_path, monkeypatch):
     u = ocp.control("u", bounds=(-1.0, 1.0))
     ocp.set_der(x, v)
     ocp.set_der(v, u)
-    ocp.minimize(T + 1e-6 * ocp.integral(u**2))
-    plain, comp = ocp.transcribe(intervals=10), ocp.transcribe(intervals=10, compiled=True)
-    assert len(list(tmp_path.glob("nlp_*.so"))) == 1
-    a, b = plain.solve(), comp.solve()
-    assert a.success and b.success and b.value("T") == pytest.approx(a.value("T"), rel=1e-10)
-    again = ocp.transcribe(intervals=10, compiled=True)
-    assert again._library == comp._library and len(list(tmp_path.glob("nlp_*.so"))) == 1
+    ocp.subject_to(v <= 0.8, name="speed limit")
+    ocp.minimize(T + 1e-3 * ocp.integral(u**2))
+    sols = {m: ocp.transcribe(intervals=10, family=family, kernels=m).solve() for m in ("expanded", "interpreted",
+                                                                                         "compiled")}
+    assert len(list(tmp_path.glob("kernels_*.so"))) == 1
+    for m, s in sols.items():
+        assert s.success, m
+        assert s.objective == pytest.approx(sols["expanded"].objective, rel=1e-10), m
+        np.testing.assert_allclose(s.w, sols["expanded"].w, rtol=1e-7, atol=1e-9)
+    # the library is cached by structure, and serves every grid size of the problem
+    again = ocp.transcribe(intervals=25, family=family, kernels="compiled")
+    assert len(list(tmp_path.glob("kernels_*.so"))) == 1 and again.kernels.library == sols["compiled"].nlp.kernels.library
+    assert again.solve().success
 
 
-def test_every_jacobian_and_hessian_row_and_column_stays_local_to_an_interval():
+@pytest.mark.parametrize("mode", ["expanded", "interpreted"])
+def test_every_jacobian_and_hessian_row_and_column_stays_local_to_an_interval(mode):
     # the structure behind the linear build: no row or column of jac_g or hess_l grows with N
     # (a shared static is a dense column, a summed integral constraint a dense row)
     def widest(N):
-        nlp = oscillator().transcribe(intervals=N)
-        f = ca.Function("g", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]]).expand()
-        Jg = f.sparsity_jac(0, 0)
+        nlp = oscillator().transcribe(intervals=N, kernels=mode)
+        if mode == "expanded":
+            f = ca.Function("g", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]]).expand()
+            Jg = f.sparsity_jac(0, 0)
+            lag = ca.Function("L", [nlp._nlp["x"], nlp._nlp["p"]],
+                              [nlp._nlp["f"] + ca.dot(ca.MX.ones(nlp.ng), nlp._nlp["g"])]).expand()
+            w = ca.SX.sym("w", nlp.nw)
+            H = ca.hessian(lag(w, ca.SX.sym("c", nlp.nc)), w)[0].sparsity()
+        else:  # the functions Ipopt is given
+            Jg = nlp.jacobian_function().sparsity_out(1)
+            H = nlp._nlp_options["hess_lag"].sparsity_out(0)
+            H = H + H.T
         rows = np.bincount(Jg.row(), minlength=Jg.size1()).max()
         cols = np.diff(np.asarray(Jg.colind())).max()
-        lag = ca.Function("L", [nlp._nlp["x"], nlp._nlp["p"]],
-                          [nlp._nlp["f"] + ca.dot(ca.MX.ones(nlp.ng), nlp._nlp["g"])]).expand()
-        w = ca.SX.sym("w", nlp.nw)
-        H = ca.hessian(lag(w, ca.SX.sym("c", nlp.nc)), w)[0].sparsity()
         hcols = np.diff(np.asarray(H.colind())).max()
         return rows, cols, hcols
 
@@ -285,8 +298,8 @@ def test_compiled_falls_back_cleanly_without_a_compiler(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", "no-such-compiler")
     ocp = oscillator()
     with pytest.warns(RuntimeWarning, match="C compiler"):
-        nlp = ocp.transcribe(intervals=10, compiled=True)
-    assert nlp._library is None and "fallback" in nlp.compile_note
+        nlp = ocp.transcribe(intervals=10, kernels="compiled")
+    assert nlp.mode == "interpreted" and "fallback" in nlp.compile_note
     assert nlp.solve().success
     with pytest.raises(CompilerUnavailable):
-        ocp.transcribe(intervals=10, compiled="required")
+        ocp.transcribe(intervals=10, kernels="required")

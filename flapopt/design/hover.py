@@ -117,8 +117,9 @@ class HoverProblem:
     intervals, degree : int
         Collocation grid: N intervals over one wingbeat, Radau degree d.
     ipopt_options : dict, optional
-    compiled : bool
-        C-compiled NLP functions, cached on disk (:mod:`flapopt.ocp.compiled`).
+    kernels, compiled
+        How the NLP is evaluated (:class:`flapopt.ocp.Collocation`): compiled per-interval kernels by
+        default, cached on disk (:mod:`flapopt.ocp.kernels`).
 
     Attributes
     ----------
@@ -128,7 +129,8 @@ class HoverProblem:
     """
 
     def __init__(self, insect: Insect | None = None, spec: HoverSpec | None = None, *,
-                 intervals: int = 40, degree: int = 3, ipopt_options: dict | None = None, compiled: bool = False):
+                 intervals: int = 40, degree: int = 3, ipopt_options: dict | None = None,
+                 kernels: str | None = None, compiled: bool | None = None):
         self.insect = insect or hawkmoth_ch5()
         self.spec = spec or HoverSpec()
         wing = self.insect.wing
@@ -140,7 +142,7 @@ class HoverProblem:
         self.n_modes = self.model.n_modes
         self.ocp = self._declare()
         self.nlp = self.ocp.transcribe(intervals, degree, grid_offset=REVERSAL_CLEARANCE,
-                                       ipopt_options=ipopt_options, compiled=compiled)
+                                       ipopt_options=ipopt_options, kernels=kernels, compiled=compiled)
 
     # -- the problem, top to bottom ---------------------------------------------------------
     def _declare(self) -> OCP:

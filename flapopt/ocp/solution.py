@@ -526,38 +526,40 @@ def _scale_of(nlp, kind: str, row: int) -> float:
 
 
 def _constraint_names(nlp, rows: np.ndarray):
-    """(name, kind, count) for constraint rows (path rows of all stages grouped by constraint)."""
-    o = nlp.ocp
-    path = [c for c in o.constraints if c.kind == "path"]
+    """(name, kind, count) for constraint rows (path rows of all intervals grouped by constraint).
+
+    Row order (:mod:`flapopt.ocp.assembly`): interval blocks, statics links, end rows, point rows.
+    """
+    path = nlp._path
     npath = sum(int(c.expr.numel()) for c in path)
-    d = nlp.scheme.degree
+    n_eq_stage = nlp._stage_rows - nlp.scheme.degree * npath
     counts: dict = {}
-    stage_eq = nlp._stage_rows - d * npath
-    n_stage_total = nlp.N * nlp._stage_rows - nlp.nv  # the last stage has no link rows
+
+    def add(key):
+        counts[key] = counts.get(key, 0) + 1
+
     for r in rows:
-        if r < n_stage_total:
-            k = min(r // nlp._stage_rows, nlp.N - 1)
-            local = r - k * nlp._stage_rows - (stage_eq - (nlp.nv if k == nlp.N - 1 else 0))
-            if local < 0 or npath == 0:
-                continue
-            j = int(local) % npath
-            name = _path_name(path, j)
-            counts[(name, "path")] = counts.get((name, "path"), 0) + 1
+        if r < nlp._n_stage_total:
+            local = r % nlp._stage_rows - n_eq_stage
+            if local >= 0 and npath:
+                add((_path_name(path, int(local) % npath), "path"))
+            continue
+        r2 = r - nlp._n_stage_total - nlp._n_links
+        if r2 < 0:
+            continue  # statics links are equalities
+        for label, kind, n in nlp._end_rows:
+            if r2 < n:
+                name = _path_name(path, r2) if kind == "path" else "control bound"
+                add((f"{name} at {label}", kind))
+                break
+            r2 -= n
         else:
-            r2 = r - n_stage_total
-            for label, kind, n in nlp._end_rows:
-                if r2 < n:
-                    name = _path_name(path, r2) if kind == "path" else "control bound"
-                    counts[(f"{name} at {label}", kind)] = counts.get((f"{name} at {label}", kind), 0) + 1
-                    break
-                r2 -= n
-            else:
-                off = 0
-                for c in nlp._point_constraints:
-                    n = int(c.expr.numel())
-                    if off <= r2 < off + n:
-                        counts[(c.name, "point")] = counts.get((c.name, "point"), 0) + 1
-                    off += n
+            off = 0
+            for c in nlp._point_constraints:
+                n = int(c.expr.numel())
+                if off <= r2 < off + n:
+                    add((c.name, "point"))
+                off += n
     return [(n, k, c) for (n, k), c in counts.items()]
 
 

@@ -24,13 +24,16 @@ instants (flapping wings reverse their stroke at T/4, 3T/4) use it to keep nodes
 
 from __future__ import annotations
 
+import os
 import time
 import warnings
 
 import casadi as ca
 import numpy as np
 
-from flapopt.errors import InputError
+from flapopt.errors import CompilerUnavailable, InputError
+from flapopt.ocp.assembly import assemble, build_interval, make_solver
+from flapopt.ocp.kernels import MODES, Kernels
 from flapopt.ocp.problem import OCP, _check_range
 from flapopt.ocp.schemes import CollocationScheme
 from flapopt.ocp.solution import Solution
@@ -41,7 +44,18 @@ IPOPT_DEFAULTS = {
 }
 WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                       "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6}
-BOUND_TOL = 1e-6  # a variable within this many scale units of a bound is "at" it (reported active)
+
+
+def _kernel_mode(kernels, compiled) -> str:
+    if kernels is None and compiled is not None:
+        kernels = "compiled" if compiled else "interpreted"
+    if kernels is None:
+        kernels = os.environ.get("FLAPOPT_KERNELS", "compiled")
+    if kernels == "required":
+        kernels = "compiled"
+    if kernels not in MODES:
+        raise InputError(f"kernels must be one of {', '.join(MODES)}, got {kernels!r}")
+    return kernels
 
 
 class Collocation:
@@ -57,10 +71,14 @@ class Collocation:
         Grid shift, a fraction of one interval in [0, 1); periodic problems only.
     ipopt_options : dict, optional
         nlpsol / Ipopt options merged over :data:`IPOPT_DEFAULTS`.
-    compiled : bool or "required"
-        Evaluate the NLP from C compiled once per structure (:mod:`flapopt.ocp.compiled`); without a
-        working C compiler it falls back to the interpreted functions with a warning
-        (``"required"``: raise :class:`~flapopt.errors.CompilerUnavailable` instead).
+    kernels : {"compiled", "interpreted", "expanded", "required"}, optional
+        How the NLP's functions are evaluated (:mod:`flapopt.ocp.kernels`): per-interval kernels
+        compiled to C once per structure (default, env ``FLAPOPT_KERNELS``), the same kernels
+        interpreted, or the whole NLP expanded to SX (flapopt ≤ 0.1). Without a working C compiler
+        "compiled" falls back to "interpreted" with a warning; "required" raises
+        :class:`~flapopt.errors.CompilerUnavailable` instead.
+    compiled : bool, optional
+        Shorthand: True is ``kernels="compiled"``, False ``kernels="interpreted"``.
     path_at_ends : bool
         Impose path constraints and control bounds also at t₀ (and t_f) where these are not
         collocation points, with the control polynomial extrapolated there (default). ``False``
@@ -69,8 +87,8 @@ class Collocation:
     """
 
     def __init__(self, ocp: OCP, intervals: int = 40, scheme: CollocationScheme | None = None, *,
-                 grid_offset: float = 0.0, ipopt_options: dict | None = None, compiled: bool = False,
-                 path_at_ends: bool = True):
+                 grid_offset: float = 0.0, ipopt_options: dict | None = None, kernels: str | None = None,
+                 compiled: bool | str | None = None, path_at_ends: bool = True):
         if isinstance(intervals, bool) or int(intervals) != intervals or intervals < 1:
             raise InputError(f"intervals must be an integer >= 1, got {intervals!r}")
         if not (0.0 <= float(grid_offset) < 1.0):
@@ -84,23 +102,28 @@ class Collocation:
         self.grid_offset = float(grid_offset)
         self.path_at_ends = bool(path_at_ends)
         self.options = {**IPOPT_DEFAULTS, **(ipopt_options or {})}
+        required = compiled == "required" or kernels == "required"
+        mode = _kernel_mode(kernels, compiled)
         t0 = time.perf_counter()
         self._sizes()
         self._layout()
-        self._build()
-        self._library = None
+        build_interval(self)
+        self.kernels = None
         self.compile_note = None
-        if compiled:
-            from flapopt.errors import CompilerUnavailable
-            from flapopt.ocp.compiled import compiled_library
-
+        if mode != "expanded" and self._path_needs_z:
+            mode = "expanded"  # path constraints on integrals or boundary values couple the intervals
+            self.compile_note = "expanded: path constraints refer to point values"
+        if mode != "expanded":
             try:
-                self._library = str(compiled_library(lambda: self._make_solver(warm=False), self._nlp))
+                self.kernels = Kernels(self, mode)
             except CompilerUnavailable as exc:
-                if compiled == "required":
+                if required:
                     raise
-                self.compile_note = f"interpreted (fallback): {exc}"
-                warnings.warn(f"flapopt: {exc}; using the interpreted NLP functions", RuntimeWarning, stacklevel=2)
+                self.compile_note = f"interpreted kernels (fallback): {exc}"
+                warnings.warn(f"flapopt: {exc}; using interpreted kernels", RuntimeWarning, stacklevel=2)
+                self.kernels = Kernels(self, "interpreted")
+        self.mode = "expanded" if self.kernels is None else self.kernels.mode
+        assemble(self, self.kernels)
         self._solvers = {(False, None): self._make_solver(warm=False)}
         self.build_time = time.perf_counter() - t0
 
@@ -120,6 +143,7 @@ class Collocation:
         # intervals directly (the objective's Hessian stays block-diagonal and carries their curvature from
         # the first iteration); every other integral gets an accumulator (no dense constraint rows)
         self.lifted = [k for k, i in enumerate(o.integrals) if not self._inline(i)]
+        self.inline = [k for k in range(len(o.integrals)) if k not in self.lifted]
         self.nA = len(self.lifted)
         self.Is = np.array([o.integrals[k].scale for k in self.lifted])
 
@@ -177,154 +201,6 @@ class Collocation:
         I = ca.vertcat(*[i.symbol for i in o.integrals]) if o.integrals else ca.SX(0, 1)
         return [I, o.boundary_symbols("t0"), o.boundary_symbols("tf"), o._t0, o._tf]
 
-    def _build(self):
-        o, N, sch = self.ocp, self.N, self.scheme
-        d, C, D, wq = sch.degree, sch.C, sch.D, sch.weights
-        nx, nu, nv, nc, nI = self.nx, self.nu, self.nv, self.nc, self.nI
-        t, xsym, usym, vsym, csym = self._substitutions()
-        zsyms = self._point_symbols()
-        z = ca.vertcat(*zsyms)
-        self.nz = int(z.numel())
-        T_expr = o.T
-        f_expr = ca.vertcat(*[o._der[n] for n in o.names("state")]) if nx else ca.SX(0, 1)
-        L_expr = ca.vertcat(*[i.integrand for i in o.integrals]) if nI else ca.SX(0, 1)
-        path = [c for c in o.constraints if c.kind == "path"]
-        g_path = ca.vertcat(*[c.expr for c in path]) if path else ca.SX(0, 1)
-        self._path_bounds = (np.concatenate([c.lower for c in path]) if path else np.zeros(0),
-                             np.concatenate([c.upper for c in path]) if path else np.zeros(0))
-        # the path constraints may refer to point symbols (integrals, boundary values): pass z only then
-        self._path_needs_z = bool(g_path.numel()) and ca.depends_on(g_path, z)
-        # pointwise functions of physical quantities
-        base = [t, xsym, usym, vsym, csym]
-        self._f_pointwise = ca.Function("pointwise", [*base, z], [f_expr, L_expr, g_path])
-        # one interval, scaled inputs
-        xk, X, U = ca.SX.sym("xk", nx), ca.SX.sym("X", nx, d), ca.SX.sym("U", nu, d)
-        nA = self.nA
-        v, c, a0, a1 = ca.SX.sym("v", nv), ca.SX.sym("c", nc), ca.SX.sym("a0", nA), ca.SX.sym("a1", nA)
-        tk, zz = ca.SX.sym("tk"), ca.SX.sym("z", self.nz if self._path_needs_z else 0)
-        vp = v * self.vs
-        T = ca.substitute([T_expr], [vsym, csym], [vp, c])[0]
-        h = T / N
-        Z = ca.horzcat(xk, X)
-        zarg = zz if self._path_needs_z else ca.DM.zeros(self.nz)
-        defects, quad, paths = [], 0, []
-        for j in range(1, d + 1):
-            tj = tk + sch.nodes[j] * h
-            fj, Lj, gj = self._f_pointwise(tj, X[:, j - 1] * self.xs, U[:, j - 1] * self.us, vp, c, zarg)
-            defects.append(ca.mtimes(Z, C[:, j]) - h * fj / self.xs)
-            quad = quad + h * wq[j - 1] * Lj
-            paths.append(gj)
-        defect = ca.vertcat(*defects) * N
-        xend = ca.mtimes(Z, D)
-        acc = (a1 - a0 - quad[self.lifted] / self.Is) * N if nA else ca.SX(0, 1)
-        g_int = ca.vertcat(*paths) if paths else ca.SX(0, 1)
-        ins = [xk, X, U, v, c, a0, a1, tk, zz]
-        outs = ca.cse([defect, xend, acc, g_int, quad if nI else ca.SX(0, 1)])
-        self._F = ca.Function("interval", ins, outs)
-        self._jac_interval = ca.Function("jac_interval", ins, [ca.jacobian(defect, ca.vec(X)),
-                                                               ca.jacobian(defect, xk)])
-        self._assemble(T_expr)
-
-    def _assemble(self, T_expr):
-        o, N, sch = self.ocp, self.N, self.scheme
-        d = sch.degree
-        nu, nv, nc, nI, nA = self.nu, self.nv, self.nc, self.nI, self.nA
-        w = ca.MX.sym("w", self.nw)
-        c = ca.MX.sym("c", nc)
-        XK = self._take(w, "xk")
-        V = self._take(w, "v")
-        A = self._take(w, "a")
-        X = self._take(w, "X")
-        U = self._take(w, "U")
-        v0 = V[:, 0] * self.vs if nv else ca.MX(0, 1)
-        _, _, _, vsym, csym = self._substitutions()
-        T = ca.Function("T", [vsym, csym], [T_expr])(v0, c)
-        h = T / N
-        t_start = self.grid_offset * h
-        tks = (ca.DM(np.arange(N)).T + self.grid_offset) * h
-        # boundary values (physical) and the point symbols
-        x0 = XK[:, 0] * self.xs
-        xf = XK[:, N] * self.xs
-        u0 = ca.mtimes(U[:, :d], ca.DM(sch.control_at_start)) * self.us if nu else ca.MX(0, 1)
-        uf = ca.mtimes(U[:, (N - 1) * d:], ca.DM(sch.control_basis(1.0)[0])) * self.us if nu else ca.MX(0, 1)
-        I_lift = A[:, N] * self.Is if nA else ca.MX(0, 1)
-        lift_pos = {k: j for j, k in enumerate(self.lifted)}
-        # constraints only ever see lifted integrals: the inline ones are placeholders (0) there
-        I_z = ca.vertcat(*[I_lift[lift_pos[k]] if k in lift_pos else ca.MX(0.0) for k in range(nI)]) if nI \
-            else ca.MX(0, 1)
-        b0, bf = self._boundary_vector(x0, u0), self._boundary_vector(xf, uf)
-        zval = ca.vertcat(I_z, b0, bf, t_start, t_start + T)
-        Fm = self._F.map(N, "serial")
-        zin = ca.repmat(zval, 1, N) if self._path_needs_z else ca.MX(0, N)
-        defect, xend, acc, g_int, quad = Fm(XK[:, :N], X, U, V, ca.repmat(c, 1, N), A[:, :N], A[:, 1:],
-                                            tks, zin)
-        totals = ca.sum2(quad) if nI else ca.MX(0, 1)
-        I = ca.vertcat(*[I_lift[lift_pos[k]] if k in lift_pos else totals[k] for k in range(nI)]) if nI \
-            else ca.MX(0, 1)
-        cont = xend - XK[:, 1:]
-        link = V[:, 1:] - V[:, :-1] if nv else None
-        # stage-wise rows: defects, continuity, accumulators, statics link (not after the last interval),
-        # path constraints of interval k
-        plo, phi = self._path_bounds
-        n_def, n_cont, n_acc = int(defect.shape[0]), int(cont.shape[0]), int(acc.shape[0])
-        g, lbg, ubg = [], [], []
-        for k in range(N):
-            parts = [defect[:, k], cont[:, k]]
-            if nA:
-                parts.append(acc[:, k])
-            if nv and k < N - 1:
-                parts.append(link[:, k])
-            if g_int.shape[0]:
-                parts.append(g_int[:, k])
-            g.append(ca.vertcat(*parts))
-            n_eq = n_def + n_cont + n_acc + (nv if k < N - 1 else 0)
-            lbg.append(np.r_[np.zeros(n_eq), np.tile(plo, d)])
-            ubg.append(np.r_[np.zeros(n_eq), np.tile(phi, d)])
-        names = []
-        self._stage_rows = int(n_def + n_cont + n_acc + nv + d * plo.size)
-        self._n_dyn_rows = (n_def, n_cont)
-        # path constraints (and control bounds) at the horizon ends that are not collocation points
-        ends = [("t0", t_start, x0, u0)]
-        if not self.periodic and not sch.ends_on_point:
-            ends.append(("tf", t_start + T, xf, uf))
-        if (self.periodic and sch.ends_on_point) or not self.path_at_ends:
-            ends = []  # t0 ≡ tf is the last collocation point
-        self._end_rows = []
-        for label, te, xe, ue in ends:
-            zarg = zval if self._path_needs_z else ca.DM.zeros(self.nz)
-            _, _, ge = self._f_pointwise(te, xe, ue, v0, c, zarg)
-            if ge.numel():
-                g.append(ge)
-                lbg.append(plo)
-                ubg.append(phi)
-                self._end_rows.append((label, "path", int(ge.numel())))
-            if nu:
-                lo, hi = self._declared_bounds("control")
-                fin = np.isfinite(lo) | np.isfinite(hi)
-                if fin.any():
-                    g.append(ue[np.flatnonzero(fin).tolist()])
-                    lbg.append(lo[fin])
-                    ubg.append(hi[fin])
-                    self._end_rows.append((label, "control", int(fin.sum())))
-        # point constraints and the objective
-        pts = [cc for cc in o.constraints if cc.kind == "point"]
-        psyms = self._point_symbols()
-        pargs = [vsym, csym, *psyms]
-        if pts:
-            gp = ca.vertcat(*[cc.expr for cc in pts])
-            g.append(ca.Function("point_g", pargs, [gp])(v0, c, I, b0, bf, t_start, t_start + T))
-            lbg.append(np.concatenate([cc.lower for cc in pts]))
-            ubg.append(np.concatenate([cc.upper for cc in pts]))
-            names.extend(cc.name for cc in pts)
-        self._point_constraints = pts
-        J = ca.densify(ca.Function("objective", pargs, [o.objective])(v0, c, I, b0, bf, t_start, t_start + T))
-        gall = ca.vertcat(*g) if g else ca.MX(0, 1)
-        self._nlp = {"x": w, "p": c, "f": J, "g": gall}
-        self.lbg = np.concatenate(lbg) if lbg else np.zeros(0)
-        self.ubg = np.concatenate(ubg) if ubg else np.zeros(0)
-        self.ng = int(gall.numel())
-        self._values = ca.Function("values", [w, c], [v0, I, b0, bf, t_start, T, J, quad]).expand()
-
     def _boundary_vector(self, x, u):
         """(states, controls) in the order of :meth:`OCP.boundary_symbols`."""
         o = self.ocp
@@ -340,16 +216,7 @@ class Collocation:
         return ca.vertcat(*out) if out else ca.MX(0, 1)
 
     def _make_solver(self, *, warm: bool, max_iter: int | None = None):
-        opts = dict(self.options)
-        opts["expand"] = True
-        if max_iter is not None:
-            opts["ipopt.max_iter"] = int(max_iter)
-        if warm:
-            opts.update(WARM_START_OPTIONS)
-        if self._library is not None:
-            opts.pop("expand", None)
-            return ca.nlpsol("nlp", "ipopt", self._library, opts)
-        return ca.nlpsol("nlp", "ipopt", self._nlp, opts)
+        return make_solver(self, warm=warm, max_iter=max_iter, warm_options=WARM_START_OPTIONS)
 
     # ------------------------------------------------------------------------------------
     # bounds, parameters, guesses
@@ -511,29 +378,30 @@ class Collocation:
         """
         if self.nx == 0:
             return self.consistent_integrals(w0, c)
-        if not hasattr(self, "_proj"):
-            sx = np.sort(np.r_[self.idx["xk"][:, :self.N].ravel(), self.idx["X"].ravel(),
-                               [] if self.periodic else self.idx["xk"][:, self.N]]).astype(int)
-            rows = self._dynamics_rows()
-            G = ca.Function("g_dyn", [self._nlp["x"], self._nlp["p"]], [self._nlp["g"][rows.tolist()]]).expand()
-            ws, cs = ca.SX.sym("w", self.nw), ca.SX.sym("c", self.nc)
-            g = G(ws, cs)
-            self._proj = (ca.Function("proj", [ws, cs], [g, ca.jacobian(g, ws[sx.tolist()])]), sx)
-        fn, sx = self._proj
+        sx = np.sort(np.r_[self.idx["xk"][:, :self.N].ravel(), self.idx["X"].ravel(),
+                           [] if self.periodic else self.idx["xk"][:, self.N]]).astype(int)
+        rows = self._dynamics_rows()
+        jac = self.jacobian_function()
         w = np.array(w0, float)
         c = np.asarray(c, float)
         from scipy.sparse import csc_matrix
         from scipy.sparse.linalg import spsolve
 
         for _ in range(iterations):
-            g, J = fn(w, c)
-            g = np.asarray(g).ravel()
+            g, J = jac(w, c)
+            g = np.asarray(g).ravel()[rows]
             if np.abs(g).max() < 1e-12:
                 break
             Js = J.sparsity()
-            Jm = csc_matrix((np.asarray(J.nonzeros()), Js.row(), Js.colind()), shape=(Js.size1(), Js.size2()))
-            w[sx] -= spsolve(Jm, g)
+            Jm = csc_matrix((np.asarray(J.nonzeros()).ravel(), Js.row(), Js.colind()), shape=(Js.size1(), Js.size2()))
+            w[sx] -= spsolve(Jm[rows][:, sx].tocsc(), g)
         return self.consistent_integrals(w, c)
+
+    def jacobian_function(self) -> ca.Function:
+        """(w, c) -> (g, ∂g/∂w): the constraint Jacobian Ipopt uses (kernels), or the solver's own."""
+        if self.kernels is not None:
+            return self._jac_g
+        return self._solvers[(False, None)].get_function("nlp_jac_g")
 
     def _dynamics_rows(self) -> np.ndarray:
         nd, nc_ = self._n_dyn_rows
@@ -654,9 +522,6 @@ class Collocation:
         D = self.scheme.D
         w = np.asarray(w, float)
         c = np.asarray(c, float)
-        v0 = w[self.idx["v"][:, 0]] if self.nv else np.zeros(0)
-        T = self.horizon(v0 * self.vs, c)
-        h = T / N
         zero_a = np.zeros(self.nA)
         z = np.zeros(self.nz if self._path_needs_z else 0)
         Phi = np.eye(nx)
@@ -665,7 +530,7 @@ class Collocation:
             Uk = w[self.idx["U"][:, k * d:(k + 1) * d]] if self.nu else np.zeros((0, d))
             vk = w[self.idx["v"][:, k]] if self.nv else np.zeros(0)
             JX, Jx = (np.asarray(m) for m in self._jac_interval(w[self.idx["xk"][:, k]], Xk, Uk, vk, c, zero_a,
-                                                                  zero_a, (k + self.grid_offset) * h, z))
+                                                                  zero_a, k + self.grid_offset, float(N), z))
             dX = -np.linalg.solve(JX, Jx).reshape(d, nx, nx)  # vec(X) is column-major: blocks per point
             Mk = D[0] * np.eye(nx) + sum(D[j + 1] * dX[j] for j in range(d))
             Phi = Mk @ Phi

@@ -1,0 +1,203 @@
+"""Per-interval NLP kernels with exact derivatives, compiled to C once per problem structure.
+
+The collocation NLP is a sum of N identical interval blocks plus a few point terms. Instead of
+expanding the whole NLP to SX and letting CasADi differentiate it (minutes of C if compiled, a slow
+virtual machine if not), the interval block is written once as a function of its own variables,
+
+    z_k = (x_k, v_k, a_k, X_k, U_k, x_{k+1}, a_{k+1}),
+
+and three small kernels are derived from it by AD in SX:
+
+``eval``  (z_k, c, s_k, N) -> (g_k, f_k)            rows of interval k and its objective share;
+``jac``   (z_k, c, s_k, N) -> (g_k, ∂g_k/∂z_k, f_k, ∂f_k/∂z_k)   (nonzeros, fixed sparsity);
+``hess``  (z_k, c, s_k, N, σ, λ_k) -> ∇²_{z_k} (σ f_k + λ_kᵀ g_k)   (nonzeros, both triangles).
+
+``s_k = k + grid_offset`` and ``N`` are inputs, so one compiled library serves every grid size
+of a problem. The kernels are ``map``-ped over the intervals and their nonzeros scattered into
+the NLP's Jacobian and Hessian (sparse 0/1 matrices built once), so the exact derivatives Ipopt
+receives are the same as CasADi's own, assembled from compiled code of one interval. The point
+terms (statics links, boundary and integral constraints, end-point path constraints, the rest of
+the objective) are small and differentiated by CasADi as usual.
+
+Modes (:class:`flapopt.ocp.Collocation` ``kernels=``): ``"compiled"`` (default; C from
+``cc -O1``, cached on disk by a hash of the kernels, falls back to ``"interpreted"`` without a
+compiler), ``"interpreted"`` (the same kernels in CasADi's virtual machine), ``"expanded"``
+(flapopt ≤ 0.1: the whole NLP expanded to SX, derivatives by CasADi).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pathlib
+import shutil
+import subprocess
+import tempfile
+
+import casadi as ca
+import numpy as np
+
+from flapopt.errors import CompilerUnavailable
+
+MODES = ("compiled", "interpreted", "expanded")
+FLAGS = ("-O1",)
+
+
+def cache_dir() -> pathlib.Path:
+    d = pathlib.Path(os.environ.get("FLAPOPT_CACHE", pathlib.Path.home() / ".cache" / "flapopt" / "nlp"))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+class Kernels:
+    """The interval kernels of one :class:`~flapopt.ocp.transcription.Collocation` and their assembly.
+
+    Parameters
+    ----------
+    nlp : Collocation
+        Built up to its interval function (``nlp._F``) and layout.
+    mode : {"compiled", "interpreted"}
+    """
+
+    def __init__(self, nlp, mode: str = "compiled"):
+        self.nlp = nlp
+        self.mode = mode
+        self.note = mode
+        self._local_layout()
+        self._derive()
+        if mode == "compiled":
+            try:
+                self._compile()
+            except CompilerUnavailable as exc:
+                self.mode, self.note = "interpreted", f"interpreted (fallback): {exc}"
+                raise
+        self._assembly()
+
+    # -- the variables of one interval -----------------------------------------------------
+    def _local_layout(self):
+        nlp = self.nlp
+        N, d = nlp.N, nlp.scheme.degree
+        nx, nu, nv, nA = nlp.nx, nlp.nu, nlp.nv, nlp.nA
+        self.sizes = [nx, nv, nA, nx * d, nu * d, nx, nA]
+        self.nzl = int(sum(self.sizes))
+        idx = nlp.idx
+        cols = []
+        for k in range(N):
+            cols.append(np.concatenate([idx["xk"][:, k], idx["v"][:, k], idx["a"][:, k],
+                                        idx["X"][:, k * d:(k + 1) * d].ravel(order="F"),
+                                        idx["U"][:, k * d:(k + 1) * d].ravel(order="F"),
+                                        idx["xk"][:, k + 1], idx["a"][:, k + 1]]).astype(int))
+        self.gather = np.stack(cols, axis=1)  # (nzl, N): global index of each local variable
+
+    def _derive(self):
+        nlp = self.nlp
+        d = nlp.scheme.degree
+        nx, nu, nc = nlp.nx, nlp.nu, nlp.nc
+        z = ca.SX.sym("z", self.nzl)
+        c, s, n_int = ca.SX.sym("c", nc), ca.SX.sym("s"), ca.SX.sym("N")
+        parts = ca.vertsplit(z, list(np.cumsum([0, *self.sizes]).astype(int)))
+        xk, v, a0, Xv, Uv, xk1, a1 = parts
+        X, U = ca.reshape(Xv, nx, d), ca.reshape(Uv, nu, d)
+        zz = ca.DM.zeros(0, 1)
+        defect, xend, acc, g_int, quad = nlp._F(xk, X, U, v, c, a0, a1, s, n_int, zz)
+        g = ca.vertcat(defect, xend - xk1, acc, g_int)
+        f = ca.dot(nlp._inline_coefficients(c), quad[nlp.inline]) if nlp.inline else ca.SX(0)
+        f = ca.densify(ca.SX(f))
+        self.ngl = int(g.numel())
+        Jg, gf = ca.jacobian(g, z), ca.gradient(f, z)
+        sig, lam = ca.SX.sym("sigma"), ca.SX.sym("lambda", self.ngl)
+        H = ca.hessian(sig * f + ca.dot(lam, g), z)[0]
+        self.sp_J, self.sp_H, self.sp_gf = Jg.sparsity(), H.sparsity(), ca.densify(gf).sparsity()
+        nzs = lambda M: ca.vertcat(*M.nonzeros()) if M.nnz() else ca.SX(0, 1)  # noqa: E731
+        ins = [z, c, s, n_int]
+        self.K_eval = ca.Function("flapopt_kernel_eval", ins, ca.cse([g, f]))
+        self.K_jac = ca.Function("flapopt_kernel_jac", ins, ca.cse([g, nzs(Jg), f, ca.densify(gf)]))
+        self.K_hess = ca.Function("flapopt_kernel_hess", [*ins, sig, lam], ca.cse([nzs(H)]))
+
+    # -- C code, compiled once per structure -------------------------------------------------
+    def key(self) -> str:
+        text = "".join(f.serialize() for f in (self.K_eval, self.K_jac, self.K_hess))
+        return hashlib.sha256((text + ca.__version__ + " ".join(FLAGS)).encode()).hexdigest()[:24]
+
+    def _compile(self):
+        lib = cache_dir() / f"kernels_{self.key()}.so"
+        if not lib.exists():
+            cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+            if cc is None:
+                raise CompilerUnavailable("compiled kernels need a C compiler (cc or gcc) on PATH; none found")
+            with tempfile.TemporaryDirectory() as tmp:
+                cg = ca.CodeGenerator("flapopt_kernels.c", {"with_header": False})
+                for f in (self.K_eval, self.K_jac, self.K_hess):
+                    cg.add(f)
+                # CasADi's own set-up (multipliers of the final point) differentiates the evaluation kernel
+                # once: give the external its Jacobian under the name CasADi looks for ("jac_" + name)
+                cg.add(self.K_eval.jacobian())
+                cg.generate(tmp + os.sep)
+                part = lib.with_suffix(f".{os.getpid()}.part")
+                res = subprocess.run([cc, "-fPIC", "-shared", *FLAGS, os.path.join(tmp, "flapopt_kernels.c"),
+                                      "-o", str(part)], capture_output=True, text=True)
+                if res.returncode != 0:
+                    raise CompilerUnavailable(f"the C compiler failed ({cc}): {res.stderr.strip()[:300]}")
+                os.replace(part, lib)  # atomic: concurrent builds never load a half-written library
+        self.library = str(lib)
+        self.K_eval, self.K_jac, self.K_hess = (ca.external(f.name(), self.library)
+                                                for f in (self.K_eval, self.K_jac, self.K_hess))
+
+    # -- scatter of the interval nonzeros into the NLP's matrices ----------------------------------
+    def _assembly(self):
+        nlp = self.nlp
+        N = nlp.N
+        rows_l, cols_l = (np.asarray(a, dtype=int) for a in self.sp_J.get_triplet())
+        n_stage = N * self.ngl
+        grow = (rows_l[:, None] + self.ngl * np.arange(N)[None, :]).ravel(order="F")
+        gcol = self.gather[cols_l, :].ravel(order="F")
+        self.J_stage = _scatter(n_stage, nlp.nw, grow, gcol)
+        hr, hc = (np.asarray(a, dtype=int) for a in self.sp_H.get_triplet())
+        Hr, Hc = self.gather[hr, :].ravel(order="F"), self.gather[hc, :].ravel(order="F")
+        upper = Hr <= Hc  # each local pair appears in both triangles: keep the one that is upper globally
+        self.H_stage = _scatter(nlp.nw, nlp.nw, Hr, Hc, keep=upper)
+        gfr = np.arange(self.nzl)
+        self.gf_stage = _scatter(nlp.nw, 1, self.gather[gfr, :].ravel(order="F"), np.zeros(self.nzl * N, int))
+
+    def stage_inputs(self, w, c):
+        """(Z (nzl, N), C (nc, N), s (1, N), N) for the mapped kernels, MX."""
+        nlp = self.nlp
+        Z = ca.reshape(w[self.gather.ravel(order="F").tolist()], self.nzl, nlp.N)
+        s = ca.DM(np.arange(nlp.N) + nlp.grid_offset).T
+        return Z, ca.repmat(c, 1, nlp.N), s, ca.DM(float(nlp.N))
+
+    def stage_eval(self, w, c):
+        """(g_stage (N ngl,), f_stage scalar) of the intervals, MX."""
+        g, f = self.K_eval.map(self.nlp.N, "serial")(*self.stage_inputs(w, c))
+        return ca.vec(g), ca.sum2(f)
+
+    def stage_jacobian(self, w, c):
+        """(g, ∂g/∂w sparse (N ngl, nw), f, ∇f (nw,)) of the intervals, MX."""
+        g, Jnz, f, gf = self.K_jac.map(self.nlp.N, "serial")(*self.stage_inputs(w, c))
+        return ca.vec(g), self.J_stage(ca.vec(Jnz)), ca.sum2(f), self.gf_stage(ca.vec(gf))
+
+    def stage_hessian(self, w, c, sigma, lam_stage):
+        """Upper triangle of Σ_k ∇²(σ f_k + λ_kᵀ g_k), sparse (nw, nw), MX."""
+        N = self.nlp.N
+        Z, C, s, n = self.stage_inputs(w, c)
+        Hnz = self.K_hess.map(N, "serial")(Z, C, s, n, ca.repmat(sigma, 1, N), ca.reshape(lam_stage, self.ngl, N))
+        return self.H_stage(ca.vec(Hnz))
+
+
+class _scatter:
+    """A sparse (nrow, ncol) matrix from stacked local nonzeros: duplicates summed, some dropped."""
+
+    def __init__(self, nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray, keep: np.ndarray | None = None):
+        rows, cols = np.asarray(rows, int), np.asarray(cols, int)
+        keep = np.ones(rows.size, bool) if keep is None else np.asarray(keep, bool)
+        lin = cols[keep].astype(np.int64) * nrow + rows[keep]  # column-major order = CasADi's nonzero order
+        uniq, inv = np.unique(lin, return_inverse=True)
+        ucols, urows = np.divmod(uniq, nrow)
+        colind = np.searchsorted(ucols, np.arange(ncol + 1))
+        self.sparsity = ca.Sparsity(nrow, ncol, colind.astype(int).tolist(), urows.astype(int).tolist())
+        src = np.flatnonzero(keep)
+        self.S = ca.DM(ca.Sparsity.triplet(uniq.size, rows.size, inv.tolist(), src.tolist()),
+                       np.ones(src.size))
+
+    def __call__(self, nz_stacked) -> ca.MX:
+        return ca.MX(self.sparsity, ca.mtimes(self.S, nz_stacked))
