@@ -343,12 +343,16 @@ def _moment_form(areal_density: Callable, L: float, mu0: float, which: int) -> L
     return form
 
 
-def _clamp_transform(ib: Basis, element: str, mesh: MeshTri, facets: np.ndarray):
+def _clamp_transform(ib: Basis, element: str, mesh: MeshTri, facets: np.ndarray, *,
+                     kink_degrees: float = 15.0):
     """Sparse T (N_dof × N_free) with u = T ũ imposing w = 0, ∇w = 0 on the clamp facets.
 
     Morley: nodal w and facet normal slope. Argyris: w, w_x, w_y, the facet normal slope, and
     at each clamp node the second derivatives restricted to the direction (w_xx, w_xy, w_yy) ∝
-    (n_x², n_x n_y, n_y²) with n the clamp-line normal (w,tt = w,nt = 0); all fixed at corners.
+    (n_x², n_x n_y, n_y²) with n the clamp-line normal (w,tt = w,nt = 0); all fixed at corners
+    (facets meeting at more than ``kink_degrees``). ``kink_degrees`` ≈ 0 makes the constraint
+    exact on a polygonal line (w ≡ 0 and ∇w ≡ 0 on every facet: all second derivatives fixed
+    wherever the line bends at all); the default 15° treats a finely resampled curve as smooth.
     """
     nd, fd = ib.nodal_dofs, ib.facet_dofs
     nodes = np.unique(mesh.facets[:, facets])
@@ -366,7 +370,7 @@ def _clamp_transform(ib: Basis, element: str, mesh: MeshTri, facets: np.ndarray)
             tm = t.mean(axis=1)
             cross = np.abs(t[0] * tm[1] - t[1] * tm[0]) / np.linalg.norm(tm)
             dofs3 = nd[[3, 4, 5], node]
-            if np.max(cross) > math.sin(math.radians(15.0)):
+            if np.max(cross) > math.sin(math.radians(kink_degrees)):
                 fixed |= set(dofs3.tolist())
             else:
                 n = np.array([-tm[1], tm[0]]) / np.linalg.norm(tm)
@@ -457,24 +461,7 @@ def modal_analysis(planform: Planform | np.ndarray, *, thickness: Field, density
     m = MeshTri(np.ascontiguousarray(pts.T / L), np.ascontiguousarray(tri.T, dtype=np.int64))
     if refine:
         m = m.refined(int(refine))
-    if region is not None:
-        c = m.p[:, m.t].mean(axis=1).T * L
-        inreg = _inside(c, region)
-        if not np.any(inreg):
-            raise InputError("the clamp region contains no element of the wing")
-        if np.all(inreg):
-            raise InputError("the clamp region covers the whole wing")
-        rem = m.t[:, inreg]
-        rem_edges = {tuple(e) for e in np.sort(np.hstack([rem[[0, 1]], rem[[1, 2]], rem[[0, 2]]]), axis=0).T}
-        used, kept = np.unique(m.t[:, ~inreg], return_inverse=True)
-        m = MeshTri(np.ascontiguousarray(m.p[:, used]), np.ascontiguousarray(kept.reshape(3, -1)))
-        glob = np.sort(used[m.facets], axis=0)  # facets of the moving part shared with clamped elements
-        clamp_facets = np.nonzero([tuple(e) in rem_edges for e in glob.T])[0]
-    else:
-        on_root = (np.abs(m.p[1, m.facets[0]]) < 1e-9) & (np.abs(m.p[1, m.facets[1]]) < 1e-9)
-        clamp_facets = np.intersect1d(np.nonzero(on_root)[0], m.boundary_facets())
-    if clamp_facets.size == 0:
-        raise InputError("nothing is clamped: no mesh edge on the root y = 0 or on the clamp region boundary")
+    m, clamp_facets = split_clamped(m, region, L)
 
     def areal(x, y):
         return _eval_field(density, x, y) * _eval_field(thickness, x, y)
@@ -531,6 +518,34 @@ def modal_analysis(planform: Planform | np.ndarray, *, thickness: Field, density
         clamp_facets=m.facets[:, clamp_facets].T.copy(), _basis=ib, _dofs=U, _scale=(L, mu0, D0),
         _thickness=thickness, _areal_density=areal,
     )
+
+
+def split_clamped(m: MeshTri, region: np.ndarray | None, L: float) -> tuple[MeshTri, np.ndarray]:
+    """The moving part of a (scaled, x̂ = x/L) mesh and its clamped facets.
+
+    ``region=None``: clamp the root edge y = 0 (the whole mesh moves). Otherwise the elements
+    whose centroid lies in the polygon ``region`` (m) are removed and the facets they share with
+    the rest are returned. Raises :class:`InputError` if nothing, or everything, is clamped.
+    """
+    if region is not None:
+        c = m.p[:, m.t].mean(axis=1).T * L
+        inreg = _inside(c, region)
+        if not np.any(inreg):
+            raise InputError("the clamp region contains no element of the wing")
+        if np.all(inreg):
+            raise InputError("the clamp region covers the whole wing")
+        rem = m.t[:, inreg]
+        rem_edges = {tuple(e) for e in np.sort(np.hstack([rem[[0, 1]], rem[[1, 2]], rem[[0, 2]]]), axis=0).T}
+        used, kept = np.unique(m.t[:, ~inreg], return_inverse=True)
+        m = MeshTri(np.ascontiguousarray(m.p[:, used]), np.ascontiguousarray(kept.reshape(3, -1)))
+        glob = np.sort(used[m.facets], axis=0)  # facets of the moving part shared with clamped elements
+        clamp_facets = np.nonzero([tuple(e) in rem_edges for e in glob.T])[0]
+    else:
+        on_root = (np.abs(m.p[1, m.facets[0]]) < 1e-9) & (np.abs(m.p[1, m.facets[1]]) < 1e-9)
+        clamp_facets = np.intersect1d(np.nonzero(on_root)[0], m.boundary_facets())
+    if clamp_facets.size == 0:
+        raise InputError("nothing is clamped: no mesh edge on the root y = 0 or on the clamp region boundary")
+    return m, clamp_facets
 
 
 def _consistent_moments(m: MeshTri, areal: Callable, L: float, mu0: float) -> np.ndarray:

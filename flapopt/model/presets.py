@@ -110,3 +110,45 @@ def preset(name: str) -> Insect:
     """The preset called ``name`` (one of :data:`PRESETS`)."""
     check_choice("preset", name, PRESETS)
     return PRESETS[name]()
+
+
+# ---------------------------------------------------------------------------------------------
+# The same fliers as wing definition files (flapopt/data/wings/*.toml): planform, membrane,
+# material and clamp, so that their FE modes come from their own planform and mass
+# (flapopt.fem.wing_modes.preset_modal_data). The Insect objects above stay as they are: the
+# Table 5.1 hover reproduction keeps the seed's own modal data.
+# ---------------------------------------------------------------------------------------------
+PRESET_FILES = {
+    "hawkmoth-ch4": "hawkmoth-ch4.toml",
+    "hawkmoth-ch5": "hawkmoth-ch5.toml",
+    "bumblebee": "bumblebee.toml",
+    "fruitfly": "fruitfly.toml",
+}
+
+
+def shipped_wing_files() -> list:
+    """Paths of every wing definition shipped in ``flapopt/data/wings`` (presets and examples)."""
+    from importlib import resources
+
+    root = resources.files("flapopt").joinpath("data/wings")
+    return sorted((p for p in root.iterdir() if p.name.endswith(".toml")), key=lambda p: p.name)
+
+
+def preset_definition(name: str):
+    """The :class:`~flapopt.model.wing_definition.WingDefinition` of preset ``name`` (shipped TOML)."""
+    from importlib import resources
+
+    from flapopt.model.wing_file import loads_wing_definition
+
+    check_choice("preset", name, PRESET_FILES)
+    res = resources.files("flapopt").joinpath("data/wings", PRESET_FILES[name])
+    return loads_wing_definition(res.read_text(encoding="utf-8"), source=f"flapopt/data/wings/{PRESET_FILES[name]}")
+
+
+def insect_from_definition(defn, wing: Wing | None = None) -> Insect:
+    """An :class:`Insect` from a wing definition: its flier, coefficients and the Table 4.1
+    harmonic kinematics at its flapping frequency; ``wing`` defaults to the rigid wing with the
+    definition's mass properties."""
+    fl = defn.flier
+    return Insect(defn.name, wing if wing is not None else defn.rigid_wing(), fl.body_mass, fl.frequency,
+                  fl.coefficients, _kin(fl.frequency), fl.source or defn.source)
