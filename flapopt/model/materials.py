@@ -103,20 +103,31 @@ class Material:
         return d
 
 
-def in_units(value: float, scale: float) -> float:
-    """The number x in file units with ``x * scale == value`` exactly, if one exists.
+def to_si(x, scale: float):
+    """x (file units) → SI: divide by 1/scale for scales below 1 (1 mm = x / 1000), else multiply.
 
-    Files are read as ``value = x * scale``; writing ``value / scale`` can be one unit in the last
-    place off, so neighbours are tried: a definition read from a file is written back bit-exactly.
+    Dividing by an exact power of ten gives the float nearest the decimal value in SI, so
+    "500.0" µm reads as the float 500e-6 and writes back as "500.0".
     """
-    x = value / scale
+    if scale < 1.0:
+        return x / float(round(1.0 / scale))
+    return x * scale
+
+
+def in_units(value: float, scale: float) -> float:
+    """The number x in file units with ``to_si(x, scale) == value`` exactly, if one exists.
+
+    Tries ``value / scale`` and its neighbours (one unit in the last place): a definition read
+    from a file is written back bit-exactly.
+    """
+    x = value * float(round(1.0 / scale)) if scale < 1.0 else value / scale
     cand = [x]
     up = down = x
     for _ in range(4):
         up, down = math.nextafter(up, math.inf), math.nextafter(down, -math.inf)
         cand += [up, down]
     for c in cand:
-        if c * scale == value:
+        if to_si(c, scale) == value:
             return c
     return x
 
@@ -150,14 +161,14 @@ def material_from_dict(d: dict, *, name: str | None = None, where: str = "materi
         v = d[key]
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise InputError(f"{where}.{key} must be a number, got {v!r}")
-        return float(v) * scale
+        return to_si(float(v), scale)
 
     rng = d.get("youngs_modulus_range_gpa")
     if rng is not None:
         if (not isinstance(rng, list) or len(rng) != 2 or not all(isinstance(v, int | float) for v in rng)
                 or not 0 < rng[0] <= rng[1]):
             raise InputError(f"{where}.youngs_modulus_range_gpa must be [lo, hi] with 0 < lo <= hi, got {rng!r}")
-        rng = (float(rng[0]) * GPA, float(rng[1]) * GPA)
+        rng = (to_si(float(rng[0]), GPA), to_si(float(rng[1]), GPA))
     for key in ("source", "description", "uncertainty"):
         if key in d and not isinstance(d[key], str):
             raise InputError(f"{where}.{key} must be a string")

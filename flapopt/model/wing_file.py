@@ -67,7 +67,7 @@ import numpy as np
 
 from flapopt.errors import InputError
 from flapopt.model.aero import AeroCoefficients
-from flapopt.model.materials import Material, in_units, material_from_dict, materials
+from flapopt.model.materials import Material, in_units, material_from_dict, materials, to_si
 from flapopt.model.wing import SemiEllipse
 from flapopt.model.wing_definition import (
     CLAMPS,
@@ -233,13 +233,13 @@ def _planform(ctx: _Ctx, d: dict):
         raise ctx.err("planform.kind", f"must be 'semi-ellipse' or 'table', got {kind!r}")
     ctx.keys(d, "planform", f"planform.{kind}")
     if kind == "semi-ellipse":
-        R = ctx.number(d, "span_mm", "planform") * MM
+        R = to_si(ctx.number(d, "span_mm", "planform"), MM)
         has_b, has_c = "semi_minor_mm" in d, "mean_chord_mm" in d
         if has_b == has_c:
             raise ctx.err("planform.semi_minor_mm", "give exactly one of semi_minor_mm or mean_chord_mm")
-        b = (ctx.number(d, "semi_minor_mm", "planform") if has_b
-             else 2.0 * ctx.number(d, "mean_chord_mm", "planform") / math.pi) * MM
-        xs = ctx.number(d, "offset_x_mm", "planform", default=0.0) * MM
+        b = to_si(ctx.number(d, "semi_minor_mm", "planform") if has_b
+                  else 2.0 * ctx.number(d, "mean_chord_mm", "planform") / math.pi, MM)
+        xs = to_si(ctx.number(d, "offset_x_mm", "planform", default=0.0), MM)
         return SemiEllipse(R, b, xs)
     r = ctx.array(d, "r_mm", "planform")
     if r.size < 2:
@@ -272,7 +272,8 @@ def _planform(ctx: _Ctx, d: dict):
                                              "outline into two pieces")
     if c.max() > 10 * r[-1] or c.max() <= 0:
         raise ctx.err(f"planform.{bad_key}", f"chords {c.tolist()} mm are implausible for a {r[-1]} mm span")
-    return TabulatedPlanform(tuple((r * MM).tolist()), tuple((c * MM).tolist()), tuple((xl * MM).tolist()))
+    return TabulatedPlanform(tuple(to_si(r, MM).tolist()), tuple(to_si(c, MM).tolist()),
+                             tuple(to_si(xl, MM).tolist()))
 
 
 def _inside_planform(pf, x: float, y: float) -> bool:
@@ -303,7 +304,7 @@ def definition_from_dict(data: dict, *, source: str = "<dict>") -> WingDefinitio
     ctx.keys(mem_d, "membrane", "membrane")
     mat, ref = _material(ctx, mem_d.get("material"), "membrane.material")
     membrane = Membrane(
-        thickness=ctx.number(mem_d, "thickness_um", "membrane") * UM, material=mat, material_ref=ref,
+        thickness=to_si(ctx.number(mem_d, "thickness_um", "membrane"), UM), material=mat, material_ref=ref,
         spanwise=_factor_table(ctx, mem_d.get("spanwise_thickness"), "membrane.spanwise_thickness", "r_over_span"),
         chordwise=_factor_table(ctx, mem_d.get("chordwise_thickness"), "membrane.chordwise_thickness",
                                 "x_over_chord"))
@@ -322,7 +323,7 @@ def definition_from_dict(data: dict, *, source: str = "<dict>") -> WingDefinitio
                                             f"{', '.join(_SECTION_DIMS[sec])})")
         for k in _SECTION_DIMS[sec]:
             rk = "width_um" if k == "thickness_um" else k
-            dims[k] = ctx.number(st_d, k, "strut", range_key=rk) * UM
+            dims[k] = to_si(ctx.number(st_d, k, "strut", range_key=rk), UM)
         if sec == "tube" and not dims["wall_um"] <= 0.5 * dims["diameter_um"]:
             raise ctx.err("strut.wall_um", f"wall {dims['wall_um'] / UM:g} um exceeds half the diameter "
                                            f"({dims['diameter_um'] / UM / 2:g} um)")
@@ -344,14 +345,14 @@ def definition_from_dict(data: dict, *, source: str = "<dict>") -> WingDefinitio
     if kind == "root":
         clamp = Clamp("root")
     elif kind == "root-strip":
-        clamp = Clamp("root-strip", depth=ctx.number(cl_d, "depth_mm", "clamp") * MM)
+        clamp = Clamp("root-strip", depth=to_si(ctx.number(cl_d, "depth_mm", "clamp"), MM))
     else:
         poly = cl_d.get("polygon_mm")
         ok = (isinstance(poly, list) and len(poly) >= 3 and all(isinstance(p, list) and len(p) == 2 and all(
             isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in p) for p in poly))
         if not ok:
             raise ctx.err("clamp.polygon_mm", "must be a list of at least 3 [x, y] points in mm")
-        clamp = Clamp("polygon", polygon=tuple((float(x) * MM, float(y) * MM) for x, y in poly))
+        clamp = Clamp("polygon", polygon=tuple((to_si(float(x), MM), to_si(float(y), MM)) for x, y in poly))
     for k in ("depth_mm", "polygon_mm"):
         if k in cl_d and not (k == "depth_mm" and kind == "root-strip" or k == "polygon_mm" and kind == "polygon"):
             raise ctx.err(f"clamp.{k}", f"does not apply to clamp kind {kind!r}")
@@ -363,9 +364,9 @@ def definition_from_dict(data: dict, *, source: str = "<dict>") -> WingDefinitio
     for i, p in enumerate(pms):
         where = f"point_mass[{i}]"
         ctx.keys(p, where, "point_mass")
-        x = ctx.number(p, "x_mm", where, range_key="offset_x_mm") * MM
-        y = ctx.number(p, "y_mm", where, range_key="offset_x_mm") * MM
-        points.append(PointMass(x, y, ctx.number(p, "mass_mg", where, range_key="mass_mg") * MG,
+        x = to_si(ctx.number(p, "x_mm", where, range_key="offset_x_mm"), MM)
+        y = to_si(ctx.number(p, "y_mm", where, range_key="offset_x_mm"), MM)
+        points.append(PointMass(x, y, to_si(ctx.number(p, "mass_mg", where, range_key="mass_mg"), MG),
                                 ctx.string(p, "name", where)))
 
     fl = ctx.table(data, "flier")
@@ -379,7 +380,7 @@ def definition_from_dict(data: dict, *, source: str = "<dict>") -> WingDefinitio
         drag_min=ctx.number(ae, "drag_min", "aero", default=d0.drag_min),
         rotational_damping=ctx.number(ae, "rotational_damping", "aero", default=d0.rotational_damping),
         fluid_density=ctx.number(ae, "fluid_density_kg_m3", "aero", default=d0.fluid_density))
-    flier = Flier(body_mass=ctx.number(fl, "body_mass_mg", "flier") * MG,
+    flier = Flier(body_mass=to_si(ctx.number(fl, "body_mass_mg", "flier"), MG),
                   frequency=ctx.number(fl, "flapping_frequency_hz", "flier"), coefficients=coeffs,
                   name=ctx.string(fl, "name", "flier"), source=ctx.string(fl, "source", "flier"))
 
