@@ -173,7 +173,8 @@ class WingFE:
         if nfree <= 400:
             lam, V = scipy.linalg.eigh(Kr.toarray(), Mr.toarray(), subset_by_index=[0, n_modes - 1])
         else:
-            lam, V = sla.eigsh(Kr, k=n_modes, M=Mr, sigma=0.0, which="LM")
+            # a fixed start vector makes the result reproducible to the last bits (ARPACK's default is random)
+            lam, V = sla.eigsh(Kr, k=n_modes, M=Mr, sigma=0.0, which="LM", v0=np.ones(nfree))
         lam, Q = scipy.linalg.eigh(V.T @ (Kr @ V), V.T @ (Mr @ V))
         V = V @ Q
         V = V / np.sqrt(np.einsum("ik,ik->k", V, Mr @ V))
@@ -192,7 +193,8 @@ class WingFE:
         # wherever the edge bends), the space the infinitely stiff strut leaves the membrane
         T = _clamp_transform(self._basis, "argyris", self._basis.mesh, facets, kink_degrees=1e-6)
         Kr, Mr = (T.T @ self.K["p"] @ T).tocsc(), (T.T @ self.M["p"] @ T).tocsc()
-        lam = sla.eigsh(Kr, k=n_modes, M=Mr, sigma=0.0, which="LM", return_eigenvectors=False)
+        lam = sla.eigsh(Kr, k=n_modes, M=Mr, sigma=0.0, which="LM", return_eigenvectors=False,
+                        v0=np.ones(Kr.shape[0]))
         return np.sort(lam)
 
     def hessian_nodes(self, U: np.ndarray) -> np.ndarray:
