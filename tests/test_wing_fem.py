@@ -16,7 +16,7 @@ from scipy import optimize
 from flapopt.cli import main
 from flapopt.errors import InputError
 from flapopt.fem.plate import modal_analysis
-from flapopt.fem.strut_study import rigid_strut_frequency, strut_for_frequency, with_strut
+from flapopt.fem.strut_study import hover_strut_study, rigid_strut_frequency, with_strut
 from flapopt.fem.wing_modes import elastic_wing, preset_modal_data, wing_fe, wing_modes
 from flapopt.model.presets import PRESET_FILES, preset, preset_definition, shipped_wing_files
 from flapopt.model.wing import MassProperties
@@ -275,26 +275,42 @@ def test_cache_reuses_assembly_across_designs():
 H_STUDY = 3e-3
 
 
-def test_no_leading_edge_strut_lifts_the_table_5_1_membrane_to_83_hz():
+@pytest.fixture(scope="module")
+def study():
+    return hover_strut_study(mesh_size=H_STUDY)
+
+
+def test_no_leading_edge_strut_lifts_the_table_5_1_membrane_to_83_hz(study):
     d = preset_definition("hawkmoth-ch5")
-    bound = rigid_strut_frequency(with_strut(d, "cfrp-ud-t300", 1e-4), mesh_size=H_STUDY)
+    bound = study["rigid_strut_hz"]
     freqs = [wing_modes(with_strut(d, "cfrp-ud-t300", dd), n_modes=1, mesh_size=H_STUDY).natural_frequency_hz[0]
              for dd in (0.1e-3, 0.3e-3, 1e-3, 3e-3)]
     assert np.all(np.diff(freqs) > 0) and max(freqs) <= bound * (1 + 1e-9)  # Rayleigh bound
     assert freqs[-1] == pytest.approx(bound, rel=1e-3)  # a 3 mm rod is effectively rigid
-    res = strut_for_frequency(d, 83.07, mesh_size=H_STUDY)
+    res = study["table_5_1_membrane"]
     assert [r.material for r in res] == ["cfrp-ud-t300", "insect-vein", "aluminium-6061"]
     assert not any(r.reachable for r in res) and all(r.natural_frequency_hz < 83.07 for r in res)
-    # the bound is the LE-clamped membrane: ω ∝ √E of the membrane, exactly
+    assert all(r.rigid_strut_hz == pytest.approx(bound, rel=1e-12) for r in res)  # whatever the material
+    # the bound is the LE-clamped membrane: ω ∝ √E of the membrane exactly, and ∝ t
     stiff = d.with_structure(membrane_material=dataclasses.replace(d.membrane.material, youngs_modulus=12e9))
     assert rigid_strut_frequency(with_strut(stiff, "insect-vein", 1e-4), mesh_size=H_STUDY) == pytest.approx(
         bound * 2.0, rel=1e-9)
+    E_need, t_need = study["membrane_modulus_needed"], study["membrane_thickness_needed"]
+    assert bound * math.sqrt(E_need / 3e9) == pytest.approx(83.07, rel=1e-12)
+    thick = d.with_structure(membrane_thickness=t_need)
+    assert rigid_strut_frequency(with_strut(thick, "insect-vein", 1e-4), mesh_size=H_STUDY) == pytest.approx(
+        83.07, rel=1e-9)
+    # without a strut: the seed's "back-calculated" E of a flat uniform plate
+    assert study["plate_modulus_for_target"] == pytest.approx(
+        3e9 * (83.07 / study["plate_frequency_hz"]) ** 2, rel=1e-12)
+    assert 7e11 < study["plate_modulus_for_target"] < 8e11
 
 
-def test_strut_sizing_with_a_stiffer_membrane():
+def test_strut_sizing_with_a_stiffer_membrane(study):
     d = preset_definition("hawkmoth-ch5")
     d20 = d.with_structure(membrane_material=dataclasses.replace(d.membrane.material, youngs_modulus=20e9))
-    res = strut_for_frequency(d20, 83.07, materials=("cfrp-ud-t300", "aluminium-6061"), mesh_size=H_STUDY)
+    res = study["stiff_membrane"]
+    assert study["membrane_modulus_needed"] < study["stiff_membrane_modulus"] == 20e9
     for r in res:
         assert r.reachable and r.natural_frequency_hz == pytest.approx(83.07, rel=1e-8)
         wd = with_strut(d20, r.material, r.diameter)
@@ -307,8 +323,11 @@ def test_strut_sizing_with_a_stiffer_membrane():
         rho = wd.strut.material.density
         assert r.strut_mass == pytest.approx(rho * math.pi * r.diameter**2 / 4 * np.trapezoid(ds, y), rel=1e-7)
         assert r.mass_penalty == pytest.approx(r.strut_mass / d.mass_breakdown()["membrane"], rel=1e-12)
-    # stiffer strut material, thinner strut; CFRP is the lighter solution
-    assert res[0].diameter < res[1].diameter * 1.05 and res[0].strut_mass < res[1].strut_mass
+    cfrp, vein, alu = res
+    # EI = E π d⁴/64 sets the size: CFRP (135 GPa) and aluminium (69 GPa) need similar d, vein (10 GPa) a
+    # thicker one; per unit stiffness CFRP is the lightest
+    assert cfrp.diameter < alu.diameter < vein.diameter
+    assert cfrp.strut_mass < alu.strut_mass < vein.strut_mass
 
 
 # ---------------------------------------------------------------------------------------------

@@ -155,3 +155,44 @@ def membrane_modulus_for_rigid_strut(defn: WingDefinition, target_hz: float, *, 
     d = with_strut(defn, STRUT_MATERIALS[0], 1e-4, r_end=r_end) if defn.strut is None else defn
     bound = rigid_strut_frequency(d, mesh_size=mesh_size)
     return defn.membrane.material.youngs_modulus * (target_hz / bound) ** 2
+
+
+def hover_strut_study(*, target_hz: float = 83.07, mesh_size: float | None = 2e-3,
+                      stiff_membrane_modulus: float = 20e9) -> dict:
+    """The numbers of ``docs/validation.md`` ("Wings as built"), for the Table 5.1 hawkmoth.
+
+    Parameters
+    ----------
+    target_hz : float
+        ω₁/2π of the hover optimum (Table 5.2 reproduction: 83.07 Hz).
+    mesh_size : float
+        FE element size (m).
+    stiff_membrane_modulus : float
+        Membrane E (Pa) of the second scenario: the upper end of the insect-cuticle range.
+
+    Returns
+    -------
+    dict with ``plate_modulus_for_target`` (Pa, no strut: the 774 GPa finding at 84.6 Hz),
+    ``rigid_strut_hz`` (bound for any strut to 0.9 R on the Table 5.1 membrane),
+    ``membrane_modulus_needed`` (Pa), ``membrane_thickness_needed`` (m, at the file's E),
+    ``table_5_1_membrane`` and ``stiff_membrane`` (lists of :class:`StrutResult`).
+    """
+    from flapopt.model.presets import preset_definition
+
+    d = preset_definition("hawkmoth-ch5")
+    plain = wing_modes(d, n_modes=1, mesh_size=mesh_size)
+    E0 = d.membrane.material.youngs_modulus
+    bound = rigid_strut_frequency(with_strut(d, STRUT_MATERIALS[0], 1e-4), mesh_size=mesh_size)
+    stiff = d.with_structure(membrane_material=dataclasses.replace(d.membrane.material,
+                                                                   youngs_modulus=stiff_membrane_modulus))
+    return {
+        "target_hz": target_hz,
+        "plate_frequency_hz": float(plain.natural_frequency_hz[0]),
+        "plate_modulus_for_target": E0 * (target_hz / plain.natural_frequency_hz[0]) ** 2,
+        "rigid_strut_hz": bound,
+        "membrane_modulus_needed": E0 * (target_hz / bound) ** 2,
+        "membrane_thickness_needed": d.membrane.thickness * target_hz / bound,
+        "table_5_1_membrane": strut_for_frequency(d, target_hz, mesh_size=mesh_size),
+        "stiff_membrane_modulus": stiff_membrane_modulus,
+        "stiff_membrane": strut_for_frequency(stiff, target_hz, mesh_size=mesh_size),
+    }
