@@ -12,6 +12,7 @@ nav:
       - Rotation-stage controller report: stage.md
       - Steering and minimum-time transitions: steering.md
       - Wing modes from plate FE or ABAQUS: fem.md
+      - "Bring your own wing: definitions, modes, design map": wings.md
       - Reproducing the dissertation: reproduction.md
   - Theory:
       - The model core (equation ↔ code): model.md
@@ -33,6 +34,7 @@ nav:
       - result: api/result.md
       - hover: api/hover.md
       - fem: api/fem.md
+      - wings as built: api/wings.md
       - steering: api/steering.md
       - studies: api/studies.md
       - batch: api/batch.md
