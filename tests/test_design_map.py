@@ -217,3 +217,41 @@ def test_bad_boxes_and_values(dmap, strut_wing):
     with pytest.raises(InputError, match="this wing has"):
         build_design_map(dataclasses.replace(strut_wing, strut=None), {"strut_diameter": (3e-4, 5e-4)},
                          cache=False)
+
+
+def test_rectangular_strut_section_map_against_fe():
+    """The rectangular section (J by Roark's series, both orientations through fmax/fmin) on a strip."""
+    text = """
+[wing]
+name = "bar-strip"
+[planform]
+kind = "table"
+r_mm = [0.0, 20.0]
+x_le_mm = [0.0, 0.0]
+chord_mm = [2.0, 2.0]
+[membrane]
+thickness_um = 20.0
+material = "kapton-hn"
+[strut]
+section = "rectangular"
+width_um = 400.0
+thickness_um = 200.0
+material = "cfrp-ud-t300"
+[flier]
+body_mass_mg = 100.0
+flapping_frequency_hz = 10.0
+"""
+    from flapopt.model.wing_file import loads_wing_definition
+
+    d = loads_wing_definition(text)
+    h = 0.5e-3
+    m = build_design_map(d, {"strut_width": (0.3e-3, 0.5e-3), "strut_thickness": (0.15e-3, 0.35e-3)}, n_modes=2,
+                         mesh_size=h, cache=False)
+    assert m.function.name_in()[3:5] == ["strut_width", "strut_thickness"]
+    for v in ({"strut_width": 0.45e-3, "strut_thickness": 0.2e-3},
+              {"strut_width": 0.32e-3, "strut_thickness": 0.34e-3}):
+        out = m.evaluate(**v)
+        fe = wing_modes(m.definition_at(**v), n_modes=2, mesh_size=h, cache=False)
+        assert np.all(np.abs(out["omega"] / fe.natural_frequency - 1) <= 5e-3)
+        assert np.all(_a_error(out["a"].reshape(-1, 2), fe.a) <= 1e-2)
+        np.testing.assert_allclose(out["strut_strain"], fe.strut_strain_peak, rtol=2e-2)

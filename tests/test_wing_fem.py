@@ -378,3 +378,40 @@ def test_wing_show_malformed_file_is_one_line(tmp_path, capsys):
     assert err.count("\n") == 1 and f"{bad}:planform.r_mm" in err and "Traceback" not in err
     assert main(["wing", "show", str(tmp_path / "missing.toml")]) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------
+# docs/wings.md §3: the example robot wing and the rigid wing
+# ---------------------------------------------------------------------------------------------
+def test_tutorial_example_robot_wing_against_the_rigid_wing():
+    from flapopt.analysis.wingbeat import evaluate_wingbeat
+    from flapopt.model.materials import material
+    from flapopt.model.presets import insect_from_definition
+
+    path = [p for p in shipped_wing_files() if p.name == "example-robot-wing.toml"][0]
+    defn = loads_wing_definition(path.read_text())
+    robot = insect_from_definition(defn)
+    floppy = evaluate_wingbeat(elastic_wing(defn), robot.kinematics, robot.coefficients, body_mass=robot.body_mass)
+    assert elastic_wing(defn).modes.natural_frequency_hz[0] < defn.flier.frequency
+    assert not floppy.summary["floquet_stable"]  # centrifugal softening: ω₁² < α̇² cos²β + β̇² part of the beat
+    stiffer = defn.with_structure(membrane_thickness=50e-6, membrane_material=material("mylar-pet"))
+    robot = insect_from_definition(stiffer)
+    rigid = evaluate_wingbeat(robot.wing, robot.kinematics, robot.coefficients, body_mass=robot.body_mass)
+    el = evaluate_wingbeat(elastic_wing(stiffer), robot.kinematics, robot.coefficients, body_mass=robot.body_mass)
+    assert el.summary["floquet_stable"] and el.summary["natural_frequency_hz"][0] == pytest.approx(38.0, abs=0.1)
+    assert el.summary["lift_to_weight"] == pytest.approx(rigid.summary["lift_to_weight"], rel=1e-12)
+    assert el.summary["power_rms_rigid_W"] == pytest.approx(rigid.summary["power_rms_W"], rel=1e-9)
+    assert 0.9 < el.summary["compliance_ratio"] < 0.96  # compliance costs power at ω/ω₁ = 0.66
+
+
+def test_wing_insect_for_the_wingbeat_command():
+    from flapopt.fem.wing_modes import wing_insect
+
+    path = [p for p in shipped_wing_files() if p.name == "bumblebee.toml"][0]
+    ins = wing_insect(str(path), natural_frequency_hz=300.0, damping_ratio=0.02)
+    assert ins.name == "bumblebee" and ins.frequency == 116.0 and ins.body_mass == pytest.approx(175e-6)
+    assert ins.wing.modes.natural_frequency_hz[0] == pytest.approx(300.0) and ins.wing.modes.damping_ratio[0] == 0.02
+    np.testing.assert_allclose(ins.wing.modes.a, preset_modal_data("bumblebee").a, rtol=1e-12)
+    assert wing_insect(preset_definition("bumblebee"), rigid=True).wing.is_rigid
+    with pytest.raises(InputError, match="cannot read"):
+        wing_insect("/nonexistent/wing.toml")

@@ -58,7 +58,8 @@ from flapopt.fem.plate import _clamp_transform, classify, split_clamped
 from flapopt.model.wing import MassProperties, ModalData, Wing, rotate_90
 from flapopt.model.wing_definition import WingDefinition
 
-__all__ = ["WingFE", "WingModes", "wing_modes", "wing_fe", "elastic_wing", "preset_modal_data", "default_mesh_size",
+__all__ = ["WingFE", "WingModes", "wing_modes", "wing_fe", "elastic_wing", "preset_modal_data", "wing_insect",
+           "default_mesh_size",
            "clear_cache", "principal_strain_magnitude"]
 
 CACHE_VERSION = 1
@@ -641,3 +642,22 @@ def preset_modal_data(name: str, *, n_modes: int = 1, natural_frequency_hz: floa
 
     return elastic_wing(preset_definition(name), n_modes=n_modes, natural_frequency_hz=natural_frequency_hz,
                         damping_ratio=damping_ratio, mesh_size=mesh_size).modes
+
+
+def wing_insect(definition, *, rigid: bool = False, n_modes: int = 1, natural_frequency_hz: float | None = None,
+                damping_ratio: float | None = None, mesh_size: float | None = None):
+    """The :class:`~flapopt.model.presets.Insect` of a wing definition (a path or a definition).
+
+    For ``flapopt wingbeat --wing FILE``: the file's flier and coefficients, Table 4.1 harmonic
+    kinematics at its flapping frequency, and its wing — rigid, or with its own FE modes
+    (``natural_frequency_hz`` puts mode 1 there by stiffness scaling; ``damping_ratio`` overrides
+    the file's ζ).
+    """
+    from flapopt.model.presets import insect_from_definition
+    from flapopt.model.wing_file import load_wing_definition
+
+    defn = definition if isinstance(definition, WingDefinition) else load_wing_definition(definition)
+    wing = defn.rigid_wing() if rigid else elastic_wing(
+        defn, n_modes=n_modes, natural_frequency_hz=natural_frequency_hz, damping_ratio=damping_ratio,
+        mesh_size=mesh_size)
+    return insect_from_definition(defn, wing)
