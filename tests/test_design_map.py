@@ -139,6 +139,7 @@ def test_exact_scaling_laws_of_the_membrane_only_wing():
     m = build_design_map(d, {"membrane_thickness": (20e-6, 80e-6), "membrane_youngs_modulus": (1e9, 9e9),
                              "membrane_density": (900.0, 1500.0)}, n_modes=3, mesh_size=H, cache=False)
     assert m.report["coordinates"] == [] and m.degrees == ()
+    assert m.labels == ("bending", "bending", "torsion")  # a bending and a torsion mode in the map
     ref = wing_modes(d, n_modes=3, mesh_size=H)
     t, E, rho = 60e-6, 7e9, 1000.0
     out = m.evaluate(membrane_thickness=t, membrane_youngs_modulus=E, membrane_density=rho)
