@@ -263,6 +263,14 @@ def test_cache_reuses_assembly_across_designs():
     np.testing.assert_allclose(b.natural_frequency, fresh.natural_frequency, rtol=1e-12)
     np.testing.assert_allclose(b.a, fresh.a, rtol=1e-10)
     assert b.natural_frequency[0] > a.natural_frequency[0]
+    # point masses live in the assembled mass matrix: a heavier one is a new assembly, not a stale one
+    light, heavy = (loads_wing_definition(STRIP + f'[[point_mass]]\nx_mm = 0.0\ny_mm = 20.0\nmass_mg = {m}\n')
+                    for m in (1.0, 3.0))
+    w_light = wing_modes(light, n_modes=1, mesh_size=0.25e-3).natural_frequency[0]
+    w_heavy = wing_modes(heavy, n_modes=1, mesh_size=0.25e-3).natural_frequency[0]
+    assert w_heavy < w_light
+    assert w_heavy == pytest.approx(wing_modes(heavy, n_modes=1, mesh_size=0.25e-3, cache=False)
+                                    .natural_frequency[0], rel=1e-12)
     with pytest.raises(InputError, match="n_modes"):
         wing_modes(d, n_modes=0)
     with pytest.raises(InputError, match="too coarse"):

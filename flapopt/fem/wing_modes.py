@@ -549,7 +549,7 @@ def _remember(cache: OrderedDict, key, value):
 
 def geometry_key(defn: WingDefinition, mesh_size: float) -> tuple:
     """What the assembled matrices depend on: geometry, distributions, ν of the membrane, clamp,
-    point-mass positions, strut extent and taper, mesh size — not t₀, E, ρ or the strut's size."""
+    point masses, strut extent and taper, mesh size — not t₀, E, ρ or the strut's size."""
     c = defn.canonical()
     mem = dict(c["membrane"])
     mem.pop("thickness_um")
@@ -558,7 +558,7 @@ def geometry_key(defn: WingDefinition, mesh_size: float) -> tuple:
     strut = None
     if "strut" in c:
         strut = {k: v for k, v in c["strut"].items() if k in ("r_start_over_span", "r_end_over_span", "taper")}
-    pm = [(p["x_mm"], p["y_mm"]) for p in c.get("point_mass", [])]
+    pm = [(p["x_mm"], p["y_mm"], p["mass_mg"]) for p in c.get("point_mass", [])]  # M_pt holds the masses
     import json
 
     return (CACHE_VERSION, json.dumps([c["planform"], mem, nu, strut, c["clamp"], pm], sort_keys=True),
