@@ -423,3 +423,25 @@ def test_wing_insect_for_the_wingbeat_command():
     assert wing_insect(preset_definition("bumblebee"), rigid=True).wing.is_rigid
     with pytest.raises(InputError, match="cannot read"):
         wing_insect("/nonexistent/wing.toml")
+
+
+def test_thickness_distributions_against_the_plate_module():
+    """Spanwise and chordwise thickness tables: same as modal_analysis with t(x, y) as a callable."""
+    from flapopt.model.wing_definition import FactorTable
+
+    d = preset_definition("hawkmoth-ch4")
+    mem = dataclasses.replace(d.membrane, spanwise=FactorTable((0.0, 0.5, 1.0), (1.3, 1.0, 0.6)),
+                              chordwise=FactorTable((0.0, 1.0), (1.2, 0.8)))
+    dt = dataclasses.replace(d, membrane=mem)
+    h = 3e-3
+    res = wing_modes(dt, n_modes=3, mesh_size=h)
+    m = mem.material
+    ref = modal_analysis(dt.planform, thickness=lambda x, y: mem.thickness_at(dt.planform, x, y), density=m.density,
+                         youngs_modulus=m.youngs_modulus, poisson_ratio=m.poisson_ratio, n_modes=3, mesh_size=h)
+    np.testing.assert_allclose(res.natural_frequency, ref.natural_frequency, rtol=1e-9)
+    np.testing.assert_allclose(res.a, ref.a, rtol=1e-7)
+    # a root-heavy taper raises ω₁ above the uniform plate of the same mass
+    uni = wing_modes(d.with_structure(membrane_thickness=d.membrane.thickness * dt.mass_properties().mass
+                                      / d.mass_properties().mass), n_modes=1, mesh_size=h)
+    assert res.natural_frequency[0] > uni.natural_frequency[0]
+    assert res.mass_properties.mass == pytest.approx(dt.mass_properties().mass, rel=3e-3)
