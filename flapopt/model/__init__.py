@@ -17,7 +17,9 @@ Modules follow the equations' pipeline and import only downwards:
 :mod:`~flapopt.model.wing_model`
     All of it as one CasADi Function at one instant (:class:`~flapopt.model.wing_model.WingModel`).
 :mod:`~flapopt.model.presets`
-    The seed's insects (Tables 4.1, 4.2, 5.1).
+    The seed's insects (Tables 4.1, 4.2, 5.1), also as wing definition files.
+:mod:`~flapopt.model.materials`, :mod:`~flapopt.model.wing_definition`, :mod:`~flapopt.model.wing_file`
+    Wings as built: the materials table, wing definitions and their TOML files.
 
 Nothing here imports the OCP layer, the analyses or anything above them (checked in CI).
 """
