@@ -261,7 +261,8 @@ def test_every_kernel_mode_gives_the_same_solution(tmp_path, monkeypatch, family
         np.testing.assert_allclose(s.w, sols["expanded"].w, rtol=1e-7, atol=1e-9)
     # the library is cached by structure, and serves every grid size of the problem
     again = ocp.transcribe(intervals=25, family=family, kernels="compiled")
-    assert len(list(tmp_path.glob("kernels_*.so"))) == 1 and again.kernels.library == sols["compiled"].nlp.kernels.library
+    assert len(list(tmp_path.glob("kernels_*.so"))) == 1
+    assert again.kernels.library == sols["compiled"].nlp.kernels.library
     assert again.solve().success
 
 

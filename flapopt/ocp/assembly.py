@@ -178,7 +178,8 @@ def assemble(nlp, kernels=None) -> None:
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", nlp.ng)
     n_st = nlp._n_stage_total
     H = kernels.stage_hessian(w, c, lam_f, lam_g[:n_st]) + R_hess(w, c, lam_f, lam_g[n_st:])
-    hess = ca.Function("nlp_hess_l", [w, c, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    hess = ca.Function("nlp_hess_l", [w, c, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
+                       ["hess_gamma_x_x"])
     # calc_lam_p=False: no sensitivities w.r.t. the parameters, which would need derivatives of the kernels
     # through CasADi's own AD (lam_p is not used by flapopt)
     nlp._nlp_options = {"jac_g": jac_g, "grad_f": grad_f, "hess_lag": hess, "calc_lam_p": False,
