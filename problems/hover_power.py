@@ -37,7 +37,7 @@ def parse_args(argv=None):
     p.add_argument("--out", default="results/hover_power", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the figures and the omega_1 sweeps")
     p.add_argument("--kernels", choices=["compiled", "interpreted", "expanded"], default=None,
-                   help="how the NLP is evaluated (default: compiled per-interval kernels, cached; docs/performance.md)")
+                   help="how the NLP is evaluated (default: compiled per-interval kernels; docs/performance.md)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
     if not 1 <= a.starts <= 1000:
