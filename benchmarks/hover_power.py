@@ -1,19 +1,21 @@
-"""Benchmark of the hover-power optimisation (issue 4): flapopt vs the seed's method vs plain scipy.
+"""Speed of the hover-power optimisation (issues 4 and 13): every row of the issue-13 table, one run.
 
-    python benchmarks/hover_power.py [--seed-starts 1] [--hb-starts 5] [--json]
+    python benchmarks/hover_power.py [--json] [--hb-starts 5] [--seed-starts 0] [--baseline-commit 68d0ec6]
 
-Same physics (flapopt.model.WingModel: the same aerodynamics, modal wing and power), same
-objective (mean-square power) and constraint (two-wing mean lift = weight), same starts, one run:
+Same physics, objective and constraint everywhere (the Table 5.1 hawkmoth, N = 40, d = 3); only ratios
+measured in this run count (absolute times on shared machines vary 2–4× between days):
 
-(a) flapopt: periodic LGR collocation (N = 40, d = 3), Ipopt, exact derivatives, built once;
-(b) the seed's method in Python: scipy SLSQP with finite-difference gradients; every evaluation
-    integrates the modal ODE over 50 wingbeats (ζ = 0.01) with solve_ivp to reach steady state
-    and evaluates the last one — slow, so run on ``--seed-starts`` starts only;
-(c) plain scipy, best effort: SLSQP with finite-difference gradients on a harmonic-balance
-    periodic solution (Fourier spectral collocation of the linear modal equation on M = 64 points,
-    one dense solve per evaluation).
-
-Prints medians and ratios measured in this run (timings on a shared machine are noisy).
+* flapopt's three evaluation paths side by side on the same 20 starts: ``expanded`` (the whole NLP
+  expanded to SX, CasADi's derivatives: flapopt 0.1's default path, the baseline), ``interpreted``
+  (per-interval kernels in CasADi's virtual machine) and ``compiled`` (the same kernels in C, the
+  default);
+* the two scipy baselines: SLSQP with finite differences on a harmonic-balance periodic solution
+  (Fourier collocation, M = 64), and the seed's method (SLSQP over 50-wingbeat time marching; slow:
+  ``--seed-starts``);
+* the first use of compiled kernels in an empty cache (the compile), a warm-started ω₁ sweep, the
+  20-start global search, the README main job (``problems/hover_power.py``) against the same script
+  at ``--baseline-commit`` (flapopt before issue 11–13, extracted with ``git archive``), and the
+  Dask overhead (``benchmarks/batch.py``, hover cases).
 """
 
 from __future__ import annotations
@@ -21,8 +23,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import shutil
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -35,6 +43,7 @@ from flapopt.design.hover_sweeps import sweep_natural_frequency
 from flapopt.model.constants import UP_INERTIAL, G
 from flapopt.model.kinematics import Harmonic, Kinematics
 
+ROOT = Path(__file__).resolve().parents[1]
 X_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 2 * math.pi * 100])
 P_REF = 0.05
 
@@ -129,114 +138,185 @@ def slsqp(fun, x0, bounds, maxiter=100):
     return res, time.perf_counter() - t0
 
 
+def _common_starts(hp, n, seed=1):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        P = {"roll_amplitude": math.radians(59 + rng.normal(0, 4)),
+             "pitch_amplitude": math.radians(68 + rng.normal(0, 4)), "pitch_phase": 1.6 + rng.normal(0, 0.15),
+             "deviation_amplitude": math.radians(rng.normal(0, 1)), "deviation_phase": rng.normal(0, 0.15),
+             "natural_frequency": 2 * math.pi * 83 * math.exp(rng.normal(0, 0.15))}
+        out.append(P)
+    return out
+
+
+def _path(mode: str, starts: list, *, repeats: int = 2) -> dict:
+    t0 = time.perf_counter()
+    hp = HoverProblem(ipopt_options={"ipopt.max_iter": 150}, kernels=mode)
+    build = time.perf_counter() - t0
+    w0s = [hp.start(**P) for P in starts]
+    for w in w0s[:2]:
+        hp.solve(w)  # warm-up of lazily created pieces
+    best = None
+    for _ in range(repeats):
+        sols = [hp.solve(w) for w in w0s]
+        times = [s.timings["solve_s"] for s in sols]
+        if best is None or statistics.median(times) < statistics.median(best[0]):
+            best = (times, sols)
+    times, sols = best
+    fun = [s.timings["nlp_functions_s"] for s in sols]
+    return {"problem": hp, "build_s": build, "cold_solve_s_median": statistics.median(times),
+            "iterations_median": statistics.median(s.iterations for s in sols),
+            "function_share": statistics.median(f / t for f, t in zip(fun, times, strict=True)),
+            "objectives": [s.objective if s.converged else None for s in sols],
+            "floquet_stable": [s.stable for s in sols]}
+
+
+def _compile_first_use() -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "FLAPOPT_CACHE": tmp}
+        code = ("import time; t=time.perf_counter(); from flapopt.design.hover import HoverProblem; "
+                "t1=time.perf_counter(); hp=HoverProblem(kernels='required'); "
+                "print(time.perf_counter()-t1, hp.nlp.mode)")
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT)
+        first, mode = r.stdout.split()
+        r2 = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT)
+        cached = float(r2.stdout.split()[0])
+    return {"first_build_with_compile_s": float(first), "build_from_cache_s": cached, "mode": mode}
+
+
+def _main_job(commit: str | None) -> dict:
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, str(ROOT / "problems" / "hover_power.py"), "--json", "--out",
+                            str(Path(tmp) / "new")], capture_output=True, text=True, cwd=ROOT)
+        out["wall_s"] = time.perf_counter() - t0
+        out["ok"] = r.returncode == 0
+        if out["ok"]:
+            s = json.loads(r.stdout)
+            out["objective"] = s["objective"]
+        if commit and shutil.which("git"):
+            old = Path(tmp) / "old"
+            old.mkdir()
+            arch = subprocess.run(["git", "-C", str(ROOT), "archive", commit], capture_output=True)
+            if arch.returncode == 0:
+                subprocess.run(["tar", "-x", "-C", str(old)], input=arch.stdout, check=True)
+                env = {**os.environ, "PYTHONPATH": str(old)}
+                t0 = time.perf_counter()
+                r = subprocess.run([sys.executable, str(old / "problems" / "hover_power.py"), "--json", "--out",
+                                    str(Path(tmp) / "old_out")], capture_output=True, text=True, cwd=old, env=env)
+                out["baseline_wall_s"] = time.perf_counter() - t0
+                out["baseline_ok"] = r.returncode == 0
+                if r.returncode == 0:
+                    out["baseline_objective"] = json.loads(r.stdout)["objective"]
+            else:
+                out["baseline_note"] = f"git archive {commit} failed: {arch.stderr.decode()[:200]}"
+    return out
+
+
+def _dask_overhead(n: int) -> dict:
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "batch.py"), "--problem", "hover", "--n", str(n),
+                        "--json"], capture_output=True, text=True, cwd=ROOT)
+    if r.returncode not in (0, 1):
+        return {"note": f"benchmarks/batch.py failed: {r.stderr.strip()[-300:]}"}
+    try:
+        return json.loads(r.stdout)
+    except json.JSONDecodeError:
+        return {"note": "benchmarks/batch.py printed no JSON"}
+
+
+def _row(value, target, sense="<="):
+    met = None if value is None else (value <= target if sense == "<=" else value >= target)
+    return {"value": value, "target": target, "sense": sense, "met": met}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seed-starts", type=int, default=1)
     ap.add_argument("--hb-starts", type=int, default=5)
+    ap.add_argument("--seed-starts", type=int, default=0, help="starts of the seed's (slow) method")
+    ap.add_argument("--starts", type=int, default=20, help="common starts of the cold-solve comparison")
+    ap.add_argument("--baseline-commit", default="68d0ec6", help="flapopt before issues 11-13 (main-job baseline)")
+    ap.add_argument("--dask-cases", type=int, default=200)
+    ap.add_argument("--skip-main-job", action="store_true")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--compiled", action="store_true",
-                    help="also measure flapopt with C-compiled NLP functions (compiles once, minutes, then cached)")
     args = ap.parse_args()
-    report = {}
-    if args.compiled:
-        t0 = time.perf_counter()
-        hpc = HoverProblem(ipopt_options={"ipopt.max_iter": 150}, compiled=True)
-        t_first = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        hpc = HoverProblem(ipopt_options={"ipopt.max_iter": 150}, compiled=True)
-        t_cached = time.perf_counter() - t0
-        global_search(hpc, starts=2, seed=99)
-        t0 = time.perf_counter()
-        sc = global_search(hpc, starts=20, seed=0)
-        t_sc = time.perf_counter() - t0
-        conv_c = [x for x in sc.candidates if x["success"]]
-        sw = sweep_natural_frequency(hpc, sc.best, np.geomspace(60, 200, 20), with_summary=False)
-        report["flapopt_compiled"] = {
-            "first_build_with_compile_or_cache_s": t_first, "build_from_cache_s": t_cached,
-            "cold_solve_s_median": statistics.median(x["solve_s"] for x in conv_c),
-            "global_search_20_starts_s": t_sc,
-            "warm_sweep_s_per_point_median": statistics.median(r["solve_s"] for r in sw if r["success"]),
-            "best_objective": sc.best.objective,
-        }
-
-    # (a) flapopt
-    builds = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        hp = HoverProblem(ipopt_options={"ipopt.max_iter": 150})
-        builds.append(time.perf_counter() - t0)
-    pars = hp.parameters()
-    c = np.array([pars["body_mass"] * G, pars["frequency_hz"], pars["damping_ratio"]])  # weight N, f Hz, ζ
-    global_search(hp, starts=2, seed=99)  # warm-up: creates the warm-start solver
+    report = {"load_average": os.getloadavg()}
+    starts = None
+    paths = {}
+    for mode in ("expanded", "interpreted", "compiled"):
+        if starts is None:
+            starts = _common_starts(HoverProblem(kernels="interpreted"), args.starts)
+        paths[mode] = _path(mode, starts)
+    hp = paths["compiled"]["problem"]
+    base = paths["expanded"]
+    for mode, r in paths.items():
+        objs = np.array([np.nan if o is None else o for o in r["objectives"]])
+        ref = np.array([np.nan if o is None else o for o in base["objectives"]])
+        r["max_objective_deviation_vs_expanded"] = float(np.nanmax(np.abs(objs / ref - 1)))
+        r["same_floquet_verdicts"] = r["floquet_stable"] == base["floquet_stable"]
+        report[f"flapopt_{mode}"] = {k: v for k, v in r.items() if k != "problem"}
+    cold = paths["compiled"]["cold_solve_s_median"]
+    # warm-started sweep and the global search, on the default (compiled) path
+    search = global_search(hp, starts=20, seed=0)
     t0 = time.perf_counter()
     search = global_search(hp, starts=20, seed=0)
     t_search = time.perf_counter() - t0
-    conv = [x for x in search.candidates if x["success"]]
-    # common starts for (a), (b), (c): seeded like the search (perturbed continuation kinematics)
-    rng = np.random.default_rng(1)
-    base = search.best.variables
-    x0s, cold = [], []
-    for _ in range(max(args.seed_starts, args.hb_starts, 5)):
-        P = {k: base[k] + (math.radians(rng.normal(0, 4)) if "amplitude" in k else rng.normal(0, 0.15))
-             for k in ("roll_amplitude", "pitch_amplitude", "pitch_phase", "deviation_amplitude", "deviation_phase")}
-        P["natural_frequency"] = base["natural_frequency"] * math.exp(rng.normal(0, 0.15))
-        x0s.append(np.array([P[k] for k in hp.variable_names]) / X_SCALE)
-        cold.append(hp.solve(hp.start(**P)))
-    st = hp.nlp._solvers[(False, None)].stats()
-    fun_t = sum(float(st.get(f"t_wall_{k}", 0)) for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"))
-    tot_t = cold[-1].timings["solve_s"]
-    sweep = sweep_natural_frequency(hp, search.best, np.geomspace(60, 200, 20), with_summary=False)
-    warm = [r["solve_s"] for r in sweep if r["success"]]
-    a_med = statistics.median(x["solve_s"] for x in conv)
-    report["flapopt"] = {
-        "build_s_median": statistics.median(builds), "cold_solve_s_median": a_med,
-        "cold_solve_common_starts_s_median": statistics.median(r.timings["solve_s"] for r in cold),
-        "cold_solve_common_starts_objectives": [r.objective for r in cold],
-        "global_search_20_starts_s": t_search, "warm_sweep_s_per_point_median": statistics.median(warm),
-        "iterations_median": statistics.median(x["iterations"] for x in conv),
-        "last_solve_function_evaluations_s": fun_t, "last_solve_total_s": tot_t,
-        "last_solve_ipopt_and_linear_algebra_s": tot_t - fun_t,
-        "note_jit": "CasADi JIT (gcc -O1) measured once: solve 21 ms vs 58 ms interpreted, but build 279 s: not used",
-        "best_objective": search.best.objective, "floquet": search.best.floquet_max_abs,
-    }
-    # (b) and (c) from the same starts (in the scaled variables of x = [α₀, β₀, φ_β, γ₀, φ_γ, ω₁])
+    sweep = sweep_natural_frequency(hp, search.best, np.geomspace(60, 200, 20))
+    warm = statistics.median(r["solve_s"] for r in sweep if r["success"])
+    report["flapopt_compiled"].update({"warm_sweep_s_per_point_median": warm, "global_search_20_starts_s": t_search,
+                                       "global_search_starts_run": search.starts,
+                                       "best_objective": search.best.objective,
+                                       "floquet": search.best.floquet_max_abs})
+    report["compile"] = _compile_first_use()
+    # the scipy baselines from the same starts (in the scaled variables of x = [α₀, β₀, φ_β, γ₀, φ_γ, ω₁])
+    pars = hp.parameters()
+    c = np.array([pars["body_mass"] * G, pars["frequency_hz"], pars["damping_ratio"]])  # weight N, f Hz, ζ
     sp = ScipyHover(hp, c)
+    x0s = [np.array([P[k] for k in hp.variable_names]) / X_SCALE for P in starts]
     bounds = [(-math.pi, math.pi), (-math.pi, math.pi), (-4 * math.pi, 4 * math.pi), (-math.pi, math.pi),
               (-4 * math.pi, 4 * math.pi), (2 * math.pi * 1 / X_SCALE[5], 2 * math.pi * 500 / X_SCALE[5])]
     for name, fun, n in (("harmonic_balance_slsqp", sp.harmonic_balance, args.hb_starts),
                          ("seed_method_time_march_slsqp", sp.time_march, args.seed_starts)):
-        times, objs, evals = [], [], []
+        times, objs = [], []
         for x0 in x0s[:n]:
-            sp.evals = 0
             res, dt = slsqp(fun, x0, bounds)
             if res.success:
                 times.append(dt)
                 objs.append(float(res.fun))
-            evals.append(sp.evals)
-        report[name] = {"starts_run": n, "converged": len(times),
-                        "time_per_converged_start_s_median": statistics.median(times) if times else None,
+        t = statistics.median(times) if times else None
+        report[name] = {"starts_run": n, "converged": len(times), "time_per_converged_start_s_median": t,
                         "objective_median": statistics.median(objs) if objs else None,
-                        "evaluations_median": statistics.median(evals) if evals else None}
-    a = report["flapopt"]["cold_solve_common_starts_s_median"]
-    for name in ("harmonic_balance_slsqp", "seed_method_time_march_slsqp"):
-        t = report[name]["time_per_converged_start_s_median"]
-        report[name]["ratio_vs_flapopt"] = (t / a) if t else None
-    targets = {"build_s_median": 1.0, "cold_solve_common_starts_s_median": 0.040, "global_search_20_starts_s": 1.5,
-               "warm_sweep_s_per_point_median": 0.008}
-    report["targets"] = {k: {"value": report["flapopt"][k], "target": v, "met": report["flapopt"][k] <= v}
-                         for k, v in targets.items()}
-    report["targets"]["speedup_vs_seed_method"] = {"value": report["seed_method_time_march_slsqp"]["ratio_vs_flapopt"],
-                                                   "target": 1000}
-    report["targets"]["speedup_vs_harmonic_balance"] = {"value": report["harmonic_balance_slsqp"]["ratio_vs_flapopt"],
-                                                        "target": 20}
+                        "ratio_vs_flapopt": (t / cold) if t else None}
+    if not args.skip_main_job:
+        report["main_job"] = _main_job(args.baseline_commit)
+    if args.dask_cases > 0:
+        report["dask"] = _dask_overhead(args.dask_cases)
+    mj = report.get("main_job", {})
+    dask_over = None
+    for key in ("dask_overhead_fraction", "dask_overhead_vs_bare"):
+        dask_over = dask_over if dask_over is not None else (report.get("dask") or {}).get(key)
+    report["table"] = {
+        "cold_solve_vs_default_path": _row(cold / base["cold_solve_s_median"], 1 / 3),
+        "harmonic_balance_slowdown": _row(report["harmonic_balance_slsqp"]["ratio_vs_flapopt"], 20.0, ">="),
+        "warm_sweep_point_vs_cold": _row(warm / cold, 0.15),
+        "global_search_in_cold_solves": _row(t_search / cold, 15.0),
+        "build_vs_default_path": _row(report["compile"]["build_from_cache_s"] / base["build_s"], 0.5),
+        "first_use_compile_s": _row(report["compile"]["first_build_with_compile_s"], 15.0),
+        "main_job_vs_baseline": _row(mj["wall_s"] / mj["baseline_wall_s"] if mj.get("baseline_wall_s") else None,
+                                     0.3),
+        "dask_overhead_fraction": _row(dask_over, 0.10),
+    }
     if args.json:
         print(json.dumps(report, indent=2, default=float))
     else:
         for sec, d in report.items():
             print(f"[{sec}]")
-            for k, v in d.items():
-                print(f"  {k:48s} {v}")
-        print(f"note: the seed's method ran on {args.seed_starts} start(s) only (it is slow).")
+            if isinstance(d, dict):
+                for k, v in d.items():
+                    print(f"  {k:48s} {v}")
+            else:
+                print(f"  {d}")
 
 
 if __name__ == "__main__":

@@ -177,6 +177,14 @@ class HoverProblem:
         P = out["p_total"]  # Eq. 5.6: aerodynamic + inertial + damping power of one wing
         f_up = ca.dot(out["force_inertial"], ca.DM(UP_INERTIAL))
         ocp.output("power", P, unit="W")
+        # the rigid wing on the same kinematics (Λ's reference)
+        if n:
+            rigid = WingModel(self.model.wing.rigid(), ins.coefficients, added_mass=s.added_mass)
+            e = ca.SX(0, 1)
+            P_rigid = rigid.function(theta=th, dtheta=dth, ddtheta=ddth, q=e, dq=e, omega_n=e, zeta=e)["p_total"]
+        else:
+            P_rigid = P
+        ocp.output("power_rigid", P_rigid, unit="W")
         ocp.output("vertical_force", f_up, unit="N")
         ocp.output("power_aero", out["p_aero"], unit="W")
         # Eq. 5.19: two wings carry the weight on average
@@ -385,9 +393,13 @@ class HoverProblem:
         modes = wing.modes.with_natural_frequency(w1 * w0 / w0[0]).with_damping_ratio(sol.parameters["damping_ratio"])
         return wing.with_modes(modes)
 
-    def power_rms_nlp(self, sol: Solution) -> float:
-        """P_RMS (W) by the NLP's own quadrature."""
-        return math.sqrt(max(sol.integral(ca.SX(self.ocp.outputs["power"][0]) ** 2) / sol.T, 0.0))
+    def power_rms_nlp(self, sol: Solution, output: str = "power") -> float:
+        """P_RMS (W) by the NLP's own quadrature (``output="power_rigid"``: of the rigid wing, same kinematics)."""
+        return math.sqrt(max(sol.integral(ca.SX(self.ocp.outputs[output][0]) ** 2) / sol.T, 0.0))
+
+    def compliance_ratio_nlp(self, sol: Solution) -> float:
+        """Λ = P_RMS,rigid / P_RMS (Eq. 5.6 measure) by the NLP's quadrature, same kinematics."""
+        return self.power_rms_nlp(sol, "power_rigid") / self.power_rms_nlp(sol)
 
     def recheck(self, sol: Solution, *, n_times: int = 1000) -> dict:
         """Re-evaluate the solution in the time domain and record ``checks["time_domain"]`` on it.

@@ -26,6 +26,10 @@ import numpy as np
 from flapopt.design.hover import HoverProblem, canonical_harmonic
 from flapopt.errors import check_choice
 from flapopt.ocp import Solution, sweep
+from flapopt.ocp.parallel import solve_many
+
+CONTINUATION_MAX_ITER = 15
+"""Iteration limit of one warm-started continuation step (converged steps take 4–12)."""
 
 
 @dataclasses.dataclass
@@ -36,7 +40,8 @@ class SearchResult:
     candidates: list  # dicts: objective, parameters, floquet, stable, origin
     optima: list  # distinct local optima (dicts)
     sweep: list  # continuation: (ω₁ Hz, objective, floquet, success)
-    starts: int
+    starts: int  # ω₁-free solves run (fewer than requested when the best was confirmed early)
+    starts_requested: int
     starts_converged: int
     starts_at_best: int
     wall_time_s: float
@@ -68,7 +73,8 @@ def distinct_optima(cands: list, rtol: float = 1e-6) -> list:
 
 
 def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, parameters: dict | None = None,
-                  grid_hz: np.ndarray | None = None, strategy: str = "seeded", max_iter: int = 150) -> SearchResult:
+                  grid_hz: np.ndarray | None = None, strategy: str = "seeded", max_iter: int = 150,
+                  confirm: int | None = 3, workers: int | None = None) -> SearchResult:
     """Find the best stable hover optimum (see module docstring).
 
     Parameters
@@ -86,12 +92,18 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
         (the seed's approach, for comparison).
     max_iter : int
         Ipopt iteration limit per solve.
+    confirm : int or None
+        Stop once the best stable optimum has been reached by this many of the ω₁-free solves (in
+        their deterministic order); None runs all ``starts``.
+    workers : int, optional
+        Worker processes for the ω₁-free solves (:func:`flapopt.ocp.parallel.solve_many`); the
+        result does not depend on it.
     """
     check_choice("strategy", strategy, ("seeded", "random"))
     t_start = time.perf_counter()
     pars = problem.parameters(**(parameters or {}))
     rng = np.random.default_rng(seed)
-    cands, sweep_rows = [], []
+    sweep_rows = []
     elastic = problem.n_modes > 0 and "natural_frequency" in problem.variable_names
     lo, hi = problem.spec.natural_frequency_bounds_hz
     grid = np.geomspace(min(hi, 500.0), max(lo, 20.0), 12) if grid_hz is None else np.asarray(grid_hz, float)
@@ -100,9 +112,10 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
         # continuation down the ω₁ grid with the kinematics re-optimised (ω₁ fixed), following the
         # branch through unstable stretches too; two failures in a row end it (a parametric resonance below)
         w = problem.start(natural_frequency=2 * math.pi * grid[0], parameters=pars)
+        # a warm-started step that needs more than CONTINUATION_MAX_ITER iterations has left the branch
         branch = sweep(problem.nlp, "natural_frequency", 2 * math.pi * grid, start=w, how="fix",
-                       anchor=2 * math.pi * float(grid[0]), parameters=pars, refine=0, max_iter=max_iter,
-                       ok=lambda r: r.converged, max_failures=2)
+                       anchor=2 * math.pi * float(grid[0]), parameters=pars, refine=0,
+                       max_iter=min(max_iter, CONTINUATION_MAX_ITER), ok=lambda r: r.converged, max_failures=2)
         for res in sorted(branch, key=lambda r: -r.sweep_value):
             mu = res.floquet_max_abs if res.converged else float("nan")
             sweep_rows.append({"natural_frequency_hz": res.sweep_value / 2 / math.pi, "objective": res.objective,
@@ -115,16 +128,20 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
             if s["objective"] <= left and s["objective"] <= right:
                 polish_from.append(s["result"])
         polish_from.sort(key=lambda r: r.objective)
-    n_done = 0
-    for r0 in polish_from[:starts]:
-        res = problem.solve(r0, parameters=pars, max_iter=max_iter)
-        cands.append(_record(res, "continuation"))
-        n_done += 1
-    base = [s["result"] for s in sweep_rows if s["success"]]
-    while n_done < starts or (not elastic and n_done < max(starts, 1)):
-        if strategy == "seeded" and base:
+    # the ω₁-free solves: polishes of the continuation's minima, then starts — independent of each other,
+    # drawn here in order (deterministic for the seed) and solved in worker processes
+    tasks = [("continuation", r0.w) for r0 in polish_from[:starts]]
+    # seeded starts alternate between perturbations of the continuation's stable local minima (the
+    # promising basins, confirmed quickly) and of all its other solutions (the safety net), best first
+    others = sorted((s["result"] for s in sweep_rows
+                     if s["success"] and all(s["result"] is not r for r in polish_from)), key=lambda r: r.objective)
+    pools = [p for p in (polish_from, others) if p]
+    n = len(tasks)
+    while n < starts or (not elastic and n < max(starts, 1)):
+        if strategy == "seeded" and pools:
             # kinematics of the continuation at a grid ω₁, perturbed; ω₁ released
-            r0 = base[n_done % len(base)]
+            pool = pools[n % len(pools)]
+            r0 = pool[(n // len(pools)) % len(pool)]
             P = dict(r0.variables)
             for k in P:
                 if k == "natural_frequency":
@@ -133,23 +150,35 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
                     P[k] += rng.normal(0.0, 0.15)
                 else:
                     P[k] += math.radians(rng.normal(0.0, 4.0))
-            w0 = problem.nlp.guess_with(r0, P, pars)
-            origin = "seeded"
+            tasks.append(("seeded", problem.nlp.guess_with(r0, P, pars)))
         else:
             kin = {"roll_amplitude": math.radians(rng.uniform(30, 85)),
                    "pitch_amplitude": math.radians(rng.uniform(10, 85)),
                    "pitch_phase": rng.uniform(0.8, 2.4), "deviation_amplitude": math.radians(rng.uniform(-8, 8)),
                    "deviation_phase": rng.uniform(0, 2 * math.pi)}
             f1 = float(rng.choice(grid)) if elastic else 100.0
-            w0 = problem.start(natural_frequency=2 * math.pi * f1, parameters=pars, **kin)
-            origin = "random"
-        res = problem.solve(w0, parameters=pars, max_iter=max_iter)
-        cands.append(_record(res, origin))
-        n_done += 1
+            tasks.append(("random", {"natural_frequency": 2 * math.pi * f1, **kin}))
+        n += 1
+
+    def solve(task):
+        origin, start = task
+        w0 = problem.start(parameters=pars, **start) if origin == "random" else start
+        return problem.solve(w0, parameters=pars, max_iter=max_iter)
+
+    def confirmed(sols) -> bool:  # the best stable optimum reached by `confirm` of the solves so far
+        objs = [s.objective for s in sols if s.converged and s.stable]
+        if confirm is None or len(objs) < confirm:
+            return False
+        best = min(objs)
+        return sum(abs(o - best) <= 1e-6 * abs(best) for o in objs) >= confirm
+
+    sols = solve_many(solve, tasks, nlp=problem.nlp, workers=workers, stop=confirmed)
+    cands = [_record(s, origin) for s, (origin, _) in zip(sols, tasks, strict=False)]
     stable = [x for x in cands if x["stable"]]
     best = min(stable, key=lambda x: x["objective"]) if stable else None
     at_best = sum(1 for x in stable
                   if best and abs(x["objective"] - best["objective"]) <= 1e-6 * abs(best["objective"]))
     return SearchResult(best=best["result"] if best else None, candidates=cands, optima=distinct_optima(cands),
-                        sweep=sweep_rows, starts=len(cands), starts_converged=sum(x["success"] for x in cands),
+                        sweep=sweep_rows, starts=len(cands), starts_requested=len(tasks),
+                        starts_converged=sum(x["success"] for x in cands),
                         starts_at_best=at_best, wall_time_s=time.perf_counter() - t_start)

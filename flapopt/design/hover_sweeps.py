@@ -7,7 +7,6 @@ for figures and JSON.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -34,12 +33,14 @@ def _row(problem: HoverProblem, sol: Solution, key: str, value: float) -> dict:
 
 
 def sweep_natural_frequency(problem: HoverProblem, base: Solution, grid_hz, *, reoptimise: bool = True,
-                            with_summary: bool = True) -> list[dict]:
+                            with_summary: bool = False) -> list[dict]:
     """P_RMS and Λ versus ω₁ (Fig. 5.6).
 
-    ``reoptimise=False``: kinematics held at ``base``, the wingbeat re-evaluated in the time domain
-    at each ω₁; ``reoptimise=True``: kinematics re-optimised with ω₁ fixed at each grid value, by
-    continuation from the optimum outwards in both directions.
+    ``reoptimise=False``: kinematics held at ``base``, the collocated periodic wingbeat evaluated at
+    each ω₁ (:meth:`flapopt.ocp.Collocation.evaluate`); ``reoptimise=True``: kinematics re-optimised
+    with ω₁ fixed at each grid value, by continuation from the optimum outwards in both directions.
+    Λ comes from the NLP's quadrature (rigid and elastic power on the same kinematics), or with
+    ``with_summary=True`` from the time-domain re-evaluation.
 
     Returns
     -------
@@ -48,19 +49,13 @@ def sweep_natural_frequency(problem: HoverProblem, base: Solution, grid_hz, *, r
     """
     grid = np.sort(np.asarray(grid_hz, float))
     rows = []
-    if not reoptimise:
-        from flapopt.analysis.wingbeat import evaluate_wingbeat
-
+    if not reoptimise:  # the collocated periodic wingbeat of base's kinematics at each ω₁ (no optimisation)
         for f1 in grid:
-            P = dict(base.variables, natural_frequency=2 * math.pi * f1)
-            fake = dataclasses.replace(_Frozen.of(base), variables=P)
-            wb = evaluate_wingbeat(problem.wing_at(fake), problem.kinematics_of(fake), problem.insect.coefficients,
-                                   body_mass=base.parameters["body_mass"], n_times=400,
-                                   added_mass=problem.spec.added_mass)
-            s = wb.summary
-            rows.append({"natural_frequency_hz": float(f1), "power_rms_W": s["power_rms_W"],
-                         "compliance_ratio": s["compliance_ratio"], "floquet_max_abs": s.get("floquet_max_abs", 0.0),
-                         "success": s.get("floquet_max_abs", 0.0) <= 1.0, "solve_s": 0.0})
+            w = problem.nlp.guess_with(base, {"natural_frequency": 2 * math.pi * f1}, base.parameters)
+            ev = problem.nlp.evaluate(w, parameters=base.parameters)
+            rows.append({"natural_frequency_hz": float(f1), "power_rms_W": problem.power_rms_nlp(ev),
+                         "compliance_ratio": problem.compliance_ratio_nlp(ev), "floquet_max_abs": ev.floquet_max_abs,
+                         "success": ev.stable, "solve_s": 0.0})
         return rows
     if "natural_frequency" not in problem.variable_names:
         raise InputError("sweep_natural_frequency needs an elastic wing with ω₁ optimised")
@@ -69,12 +64,14 @@ def sweep_natural_frequency(problem: HoverProblem, base: Solution, grid_hz, *, r
     if grid.min() < lo * (1 - 1e-9) or grid.max() > hi * (1 + 1e-9):
         raise InputError(f"grid_hz must lie within the natural-frequency bounds [{lo:g}, {hi:g}] Hz")
     grid = np.clip(grid, lo, hi)
+    # the curve follows the optimum's branch through unstable stretches too (a figure, not a design)
     sols = sweep(problem.nlp, "natural_frequency", 2 * math.pi * grid, start=base, how="fix",
-                 parameters=base.parameters)
+                 parameters=base.parameters, ok=lambda r: r.converged)
     for sol in sols:
         row = _row(problem, sol, "natural_frequency_hz", sol.sweep_value / 2 / math.pi)
-        if sol.converged and with_summary:
-            row["compliance_ratio"] = summarise(problem, sol, n_times=400)["compliance_ratio"]
+        if sol.converged:
+            row["compliance_ratio"] = summarise(problem, sol, n_times=400)["compliance_ratio"] if with_summary \
+                else problem.compliance_ratio_nlp(sol)
         rows.append(row)
     return rows
 
@@ -101,15 +98,3 @@ def pareto_bound(problem: HoverProblem, base: Solution, name: str, bounds) -> li
             row["value"] = s.variables[name]
         rows.append(row)
     return rows
-
-
-@dataclasses.dataclass
-class _Frozen:
-    """The two fields of a solution that :meth:`HoverProblem.wing_at` / ``kinematics_of`` read."""
-
-    variables: dict
-    parameters: dict
-
-    @classmethod
-    def of(cls, sol: Solution) -> _Frozen:
-        return cls(dict(sol.variables), dict(sol.parameters))

@@ -159,6 +159,24 @@ class Kernels:
         gfr = np.arange(self.nzl)
         self.gf_stage = _scatter(nlp.nw, 1, self.gather[gfr, :].ravel(order="F"), np.zeros(self.nzl * N, int))
 
+    def defect_jacobians(self, w: np.ndarray, c: np.ndarray):
+        """Numeric (∂defects/∂vec X_k (N, m, m), ∂defects/∂x_k (N, m, nx)), m = nx d, from the Jacobian kernel."""
+        nlp = self.nlp
+        N, nx, d = nlp.N, nlp.nx, nlp.scheme.degree
+        if not hasattr(self, "_jac_num"):
+            self._jac_num = self.K_jac.map(N)
+            rows, cols = (np.asarray(a, dtype=int) for a in self.sp_J.get_triplet())
+            self._jac_rc = (rows, cols)
+        Z = np.asarray(w, float)[self.gather]
+        s = np.arange(N)[None, :] + nlp.grid_offset
+        _, Jnz, _, _ = self._jac_num(Z, np.tile(np.asarray(c, float)[:, None], (1, N)), s, float(N))
+        rows, cols = self._jac_rc
+        m = nx * d
+        dense = np.zeros((N, self.ngl, self.nzl))
+        dense[:, rows, cols] = np.asarray(Jnz).T  # the defects are the first m rows
+        off_X = nx + nlp.nv + nlp.nA  # z_k = (x_k, v_k, a_k, X_k, ...)
+        return dense[:, :m, off_X:off_X + m], dense[:, :m, :nx]
+
     def stage_inputs(self, w, c):
         """(Z (nzl, N), C (nc, N), s (1, N), N) for the mapped kernels, MX."""
         nlp = self.nlp

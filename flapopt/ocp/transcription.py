@@ -471,6 +471,20 @@ class Collocation:
         elapsed = time.perf_counter() - t0
         return Solution.from_nlp(self, sol, stats, c, lbw, ubw, elapsed)
 
+    def evaluate(self, w: np.ndarray, *, parameters: dict | None = None) -> Solution:
+        """The collocated trajectory of a start vector, *without optimising*: the states of ``w`` solved
+        for its statics and controls (:meth:`consistent_states`), as a Solution with status
+        ``"Evaluated"`` (``converged`` is False: it is an evaluation, not an optimum) — e.g. the periodic
+        wingbeat of given kinematics, with its integrals and Floquet multipliers."""
+        c = self.parameter_vector(parameters)
+        lbw, ubw = self.bounds()
+        w = self.consistent_states(self._feasible_start(w, np.full(self.nw, -np.inf), np.full(self.nw, np.inf), c),
+                                   c)
+        g, _ = self.jacobian_function()(w, c)
+        f = float(np.asarray(self._values(w, c)[6]).ravel()[0])
+        sol = {"x": w, "lam_x": np.zeros(self.nw), "lam_g": np.zeros(self.ng), "f": f, "g": np.asarray(g).ravel()}
+        return Solution.from_nlp(self, sol, {"return_status": "Evaluated", "iter_count": 0}, c, lbw, ubw, 0.0)
+
     def _feasible_start(self, w0, lbw, ubw, c) -> np.ndarray:
         """Clip to the bounds, then restore the exact relations of the lifted variables: every copy of the
         statics equals the (bounded) first one, and the accumulators are the quadrature of the start."""
@@ -516,22 +530,31 @@ class Collocation:
 
         Each interval's collocation equations r(x_k, X_k) = 0 define X_k(x_k); chaining
         x_{k+1} = D·[x_k, X_k] gives Φ (scaled coordinates; the eigenvalues — the Floquet
-        multipliers — do not depend on the scaling).
+        multipliers — do not depend on the scaling). The interval Jacobians come from one mapped
+        call (the compiled kernel's own Jacobian with kernels).
         """
         N, d, nx = self.N, self.scheme.degree, self.nx
         D = self.scheme.D
         w = np.asarray(w, float)
         c = np.asarray(c, float)
-        zero_a = np.zeros(self.nA)
-        z = np.zeros(self.nz if self._path_needs_z else 0)
+        if self.kernels is not None:
+            JX, Jx = self.kernels.defect_jacobians(w, c)
+        else:
+            if not hasattr(self, "_jac_interval_map"):
+                self._jac_interval_map = self._jac_interval.map(N)
+            Xs = w[self.idx["X"]]
+            Us = w[self.idx["U"]] if self.nu else np.zeros((0, N * d))
+            Vs = w[self.idx["v"]] if self.nv else np.zeros((0, N))
+            zero_a = np.zeros((self.nA, N))
+            z = np.zeros((self.nz if self._path_needs_z else 0, N))
+            jX, jx = self._jac_interval_map(w[self.idx["xk"][:, :N]], Xs, Us, Vs, np.tile(c[:, None], (1, N)), zero_a,
+                                            zero_a, np.arange(N)[None, :] + self.grid_offset, float(N), z)
+            m = nx * d
+            JX = np.asarray(jX).reshape(m, N, m, order="F").transpose(1, 0, 2)
+            Jx = np.asarray(jx).reshape(m, N, nx, order="F").transpose(1, 0, 2)
+        dX = -np.linalg.solve(JX, Jx).reshape(N, d, nx, nx)  # vec(X) is column-major: blocks per point
+        M = D[0] * np.eye(nx)[None] + np.einsum("j,kjab->kab", D[1:], dX)
         Phi = np.eye(nx)
         for k in range(N):
-            Xk = w[self.idx["X"][:, k * d:(k + 1) * d]]
-            Uk = w[self.idx["U"][:, k * d:(k + 1) * d]] if self.nu else np.zeros((0, d))
-            vk = w[self.idx["v"][:, k]] if self.nv else np.zeros(0)
-            JX, Jx = (np.asarray(m) for m in self._jac_interval(w[self.idx["xk"][:, k]], Xk, Uk, vk, c, zero_a,
-                                                                  zero_a, k + self.grid_offset, float(N), z))
-            dX = -np.linalg.solve(JX, Jx).reshape(d, nx, nx)  # vec(X) is column-major: blocks per point
-            Mk = D[0] * np.eye(nx) + sum(D[j + 1] * dX[j] for j in range(d))
-            Phi = Mk @ Phi
+            Phi = M[k] @ Phi
         return Phi
