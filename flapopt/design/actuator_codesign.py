@@ -1,0 +1,293 @@
+"""Actuator–wing co-design: roll driven by an actuator model, optimised with the drive, hinge and wing.
+
+The seed treats the actuator as a periodic source and names the next step (§5.3: the actuator "has
+some elasticity … the two systems shall behave as coupled oscillators"). Here roll is a state of the
+articulated wing (:mod:`flapopt.model.hinge`), driven by an actuator (:mod:`flapopt.model.actuator`)
+whose drive waveform is a K-harmonic voltage V(t) (first cosine pinned to zero: it fixes the time
+origin); pitch is the passive hinge of :mod:`flapopt.design.passive_pitch`. Problem::
+
+    minimise   the actuator's power measure (see ``objective``)
+    subject to 2 ⟨F_up⟩ / (m g) = 1, the coupled equations periodic (roll, pitch, modes [, current])
+               |V| ≤ V_max;  linear: |δ| = |α| / T ≤ δ_max;  DC: |i| ≤ i_max, RMS i ≤ i_cont
+    over       the voltage harmonics, k_h, c_h, β_r, ω₁ and
+               linear: actuator stiffness k_a (N/m), transmission T (rad/m);
+               DC: gear ratio N, parallel spring k_s (N·m/rad)
+
+``objective``: ``"drive_rms"`` — RMS of the actuator's drive power (linear: Θ V δ̇, the electrical power
+net of the capacitive reactive term, i.e. *mechanical*; DC: the electrical power V i, copper loss
+included); ``"electrical_mean"`` (DC) — the mean electrical power with a regenerative driver;
+``"wing_rms"`` — RMS of the power the transmission delivers to the wing (the hover problems' measure).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import casadi as ca
+import numpy as np
+
+from flapopt.design.passive_pitch import (
+    DEG,
+    P_REF,
+    RATE_REF,
+    ArticulatedHover,
+    PassivePitchProblem,
+    PassivePitchSpec,
+)
+from flapopt.errors import InputError, check_choice
+from flapopt.model.actuator import (
+    DCMotor,
+    LinearActuator,
+    dc_motor_current_rate,
+    dc_motor_joint,
+    electrical_power,
+    fourier_waveform,
+    linear_actuator_joint,
+)
+from flapopt.model.presets import Insect
+from flapopt.ocp import OCP, Solution
+
+KINDS = ("linear", "dc")
+OBJECTIVES = ("drive_rms", "electrical_mean", "wing_rms")
+
+
+@dataclasses.dataclass(frozen=True)
+class ActuatorSpec(PassivePitchSpec):
+    """A :class:`PassivePitchSpec` (hinge, wing, bounds, rechecks) plus the actuator.
+
+    Attributes
+    ----------
+    kind : {"linear", "dc"}
+    linear : LinearActuator
+    motor : DCMotor, required for ``kind="dc"`` (e.g. ``flapopt.stage.wing_drive.dc_motor_from_stage()``)
+    harmonics : int
+        K of the voltage waveform (1..10).
+    objective : str or None
+        None: ``"drive_rms"`` (linear), ``"electrical_mean"`` (DC).
+    """
+
+    kind: str = "linear"
+    linear: LinearActuator = LinearActuator()
+    motor: DCMotor | None = None
+    harmonics: int = 3
+    objective: str | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        check_choice("kind", self.kind, KINDS)
+        if self.rest != "constant" or self.deviation:
+            raise InputError("the actuator problems use a passive hinge with a constant rest angle and no deviation")
+        if self.kind == "dc" and self.motor is None:
+            raise InputError("kind='dc' needs motor= (e.g. flapopt.stage.wing_drive.dc_motor_from_stage())")
+        if isinstance(self.harmonics, bool) or int(self.harmonics) != self.harmonics or not 1 <= self.harmonics <= 10:
+            raise InputError(f"harmonics must be an integer in 1..10, got {self.harmonics!r}")
+        if self.objective is not None:
+            check_choice("objective", self.objective, OBJECTIVES)
+            if self.objective == "electrical_mean" and self.kind != "dc":
+                raise InputError("objective 'electrical_mean' needs kind='dc' (the linear actuator has no loss model)")
+
+    @property
+    def measure(self) -> str:
+        return self.objective or ("drive_rms" if self.kind == "linear" else "electrical_mean")
+
+
+class ActuatorCodesignProblem(ArticulatedHover):
+    """Roll by an actuator, passive pitch, elastic wing: co-design (module docstring); built once, solved many.
+
+    States: ``roll``, ``roll_rate``, ``pitch``, ``pitch_rate``, ``q``, ``dq`` (+ ``current`` for DC).
+    """
+
+    name = "actuator co-design hover"
+    free = ("roll", "pitch")
+    summary_units = {"actuator_stiffness": ("actuator_stiffness_N_per_m", 1.0),
+                     "transmission": ("transmission_rad_per_m", 1.0), "gear_ratio": ("gear_ratio", 1.0),
+                     "spring_stiffness": ("spring_stiffness_Nm_per_rad", 1.0)}
+
+    def __init__(self, insect: Insect | None = None, spec: ActuatorSpec | None = None, **kw):
+        super().__init__(insect, spec or ActuatorSpec(), **kw)
+
+    # -- declaration ---------------------------------------------------------------------------
+    def _angles(self, ocp: OCP, f):
+        s = self.spec
+        a = ocp.state("roll", unit="rad", bounds=(-s.amplitude_bound, s.amplitude_bound))
+        da = ocp.state("roll_rate", unit="rad/s", scale=RATE_REF)
+        b = ocp.state("pitch", unit="rad", bounds=(-s.pitch_bound, s.pitch_bound))
+        db = ocp.state("pitch_rate", unit="rad/s", scale=RATE_REF)
+        return ca.vertcat(a, b, 0), ca.vertcat(da, db, 0), ca.DM.zeros(3)
+
+    def _voltage(self, ocp: OCP, f, v_max):
+        cos, sin = [0.0], []
+        for k in range(1, self.spec.harmonics + 1):
+            if k > 1:
+                cos.append(ocp.variable(f"voltage_cos{k}", unit="V", bounds=(-v_max, v_max), scale=0.1 * v_max))
+            sin.append(ocp.variable(f"voltage_sin{k}", unit="V", bounds=(-v_max, v_max), scale=0.1 * v_max))
+        V = fourier_waveform(ocp.t, f, cos, sin)
+        ocp.subject_to(V, bounds=(-v_max, v_max), name="|V| <= V_max")
+        ocp.output("voltage", V, unit="V")
+        return V
+
+    def _joints(self, ocp: OCP, th, dth, f):
+        s = self.spec
+        hinge = PassivePitchProblem._joints(self, ocp, th, dth, f)  # the pitch hinge, as declared there
+        alpha, rate = th[0], dth[0]
+        if s.kind == "linear":
+            act = s.linear
+            V = self._voltage(ocp, f, act.voltage_max)
+            k = ocp.variable("actuator_stiffness", unit="N/m", bounds=act.stiffness_bounds, scale=1e3, guess=5e3)
+            T = ocp.variable("transmission", unit="rad/m", bounds=act.transmission_bounds, scale=3e3, guess=3e3)
+            el = linear_actuator_joint(k, act.mass, act.damping, T, act.force_per_volt * V)
+            ocp.subject_to(alpha - T * act.stroke_max <= 0, name="stroke <= max")
+            ocp.subject_to(-alpha - T * act.stroke_max <= 0, name="-stroke <= max")
+            ocp.output("stroke", alpha / T, unit="m")
+            self._drive = el["torque"] * rate  # Θ V δ̇
+        else:
+            m = s.motor
+            V = self._voltage(ocp, f, m.voltage_max)
+            N = ocp.variable("gear_ratio", bounds=m.gear_ratio_bounds, guess=1.0)
+            ks = ocp.variable("spring_stiffness", unit="N·m/rad", bounds=m.spring_bounds, scale=1e-2, guess=1e-2)
+            i = ocp.state("current", unit="A", bounds=(-m.current_max, m.current_max))
+            el = dc_motor_joint(m, N, i, ks)
+            self._current_rate = dc_motor_current_rate(m, V, i, rate, N)
+            self._drive = electrical_power(V, i)
+            ms = ocp.integral(i * i, name="current_squared", unit="A²·s", scale=1.0 / self.insect.frequency)
+            ocp.subject_to(ms / ocp.T <= m.current_continuous**2, name="RMS current <= continuous")
+        self._V, self._el = V, el
+        z = ca.SX(0)
+        return {**hinge, "joint_inertia": ca.vertcat(el["inertia"], z, z),
+                "joint_stiffness": ca.vertcat(el["stiffness"], hinge["joint_stiffness"][1], z),
+                "joint_damping": ca.vertcat(el["damping"], hinge["joint_damping"][1], z),
+                "joint_torque": ca.vertcat(el["torque"], z, z)}
+
+    def _extra_dynamics(self, ocp: OCP, out):
+        if self.spec.kind == "dc":
+            self._der(ocp, "current", self._current_rate)
+        el, a = self._el, ocp.declared("roll").symbol
+        da, dda = ocp.declared("roll_rate").symbol, out["accelerations"][0]
+        tau_wing = el["torque"] - el["inertia"] * dda - el["stiffness"] * a - el["damping"] * da
+        self._wing = tau_wing * da
+        ocp.output("actuator_power", self._drive, unit="W")
+        ocp.output("wing_power", self._wing, unit="W")
+
+    def power_expression(self, out):
+        """The power whose RMS is reported as ``power_rms_W``: the actuator's drive power, or the wing's."""
+        return self._wing if self.spec.measure == "wing_rms" else self._drive
+
+    def _objective(self, ocp: OCP, out, T):
+        if self.spec.measure == "electrical_mean":
+            e = ocp.integral(self._drive, name="electrical_energy", unit="J", scale=P_REF / self.insect.frequency)
+            ocp.minimize(e / T / P_REF)
+        else:
+            super()._objective(ocp, out, T)
+
+    # -- reading ---------------------------------------------------------------------------------
+    def nlp_summary(self, sol: Solution) -> dict:
+        out = super().nlp_summary(sol)
+        t = np.arange(256) * sol.T / 256 + sol.value(self.ocp.at_t0(self.ocp.t))
+        for name, key in (("voltage", "voltage_max_V"), ("roll", "roll_max_deg")):
+            _, v = sol.sample(name, t)
+            out[key] = float(np.max(np.abs(v))) * (1 / DEG if name == "roll" else 1.0)
+        _, a = sol.sample("roll", t)
+        w = 2 * math.pi / sol.T
+        c1, s1 = 2 * np.mean(a * np.cos(w * t)), 2 * np.mean(a * np.sin(w * t))
+        out["roll_amplitude_deg"] = math.degrees(math.hypot(c1, s1))
+        # pitch phase relative to roll (the emerging pitch, comparable with the prescribed-roll problems)
+        out["pitch_phase_rad"] = (out["pitch_phase_rad"] - math.atan2(c1, s1)) % (2 * math.pi)
+        for name, key in (("actuator_power", "actuator_power"), ("wing_power", "wing_power")):
+            _, p = sol.sample(name, t)
+            out[f"{key}_rms_W"] = float(np.sqrt(np.mean(p**2)))
+            out[f"{key}_mean_W"] = float(np.mean(p))
+        P = sol.variables
+        I_roll = self.model.inertia[0]
+        if self.spec.kind == "linear":
+            out["stroke_max_m"] = float(np.max(np.abs(sol.sample("stroke", t)[1])))
+            K, J = P["actuator_stiffness"] / P["transmission"] ** 2, self.spec.linear.mass / P["transmission"] ** 2
+        else:
+            m = self.spec.motor
+            _, i = sol.sample("current", t)
+            out["current_rms_A"], out["current_max_A"] = float(np.sqrt(np.mean(i**2))), float(np.max(np.abs(i)))
+            out["copper_loss_mean_W"] = float(m.resistance * np.mean(i**2))
+            out["electrical_power_mean_W"] = out["actuator_power_mean_W"]
+            K, J = P["spring_stiffness"], (m.rotor_inertia + m.gear_inertia) * P["gear_ratio"] ** 2
+        out["roll_natural_frequency_hz"] = math.sqrt(K / (I_roll + J)) / 2 / math.pi
+        return out
+
+    # -- starts ------------------------------------------------------------------------------------
+    def start_from(self, passive: Solution, passive_problem: PassivePitchProblem, *, transmission: float = 2666.0,
+                   gear_ratio: float = 1.0, parameters: dict | None = None, iterations: int = 10) -> np.ndarray:
+        """A start from a passive-pitch optimum (prescribed harmonic roll): the actuator's stiffness (or
+        spring) is fitted to cancel the roll torque's in-phase part, the drive that reproduces that roll
+        is computed from the coupled equations and projected on the voltage harmonics (time origin
+        shifted so that its first cosine vanishes), then the states are projected on the collocation."""
+        s = self.spec
+        pars = self.parameters(**(parameters or passive.parameters))
+        M = 256
+        T = passive.T
+        w = 2 * math.pi / T
+        t = np.arange(M) * T / M
+        a0 = passive.variables["roll_amplitude"]
+        alpha, da, dda = a0 * np.sin(w * t), a0 * w * np.cos(w * t), -a0 * w * w * np.sin(w * t)
+        _, tau = passive.sample("roll_torque", t)
+        if s.kind == "linear":
+            act = s.linear
+            J, c = act.mass / transmission**2, act.damping / transmission**2
+            K = max(-np.mean((tau + J * dda + c * da) * alpha) / np.mean(alpha**2), 0.0)
+            k_a = float(np.clip(K * transmission**2, *act.stiffness_bounds))
+            K = k_a / transmission**2
+            V = transmission * (tau + J * dda + K * alpha + c * da) / act.force_per_volt
+            statics = {"actuator_stiffness": k_a, "transmission": transmission}
+            current = None
+        else:
+            m = s.motor
+            J, c = (m.rotor_inertia + m.gear_inertia) * gear_ratio**2, m.viscous_friction * gear_ratio**2
+            K = float(np.clip(-np.mean((tau + J * dda + c * da) * alpha) / np.mean(alpha**2), *m.spring_bounds))
+            current = (tau + J * dda + K * alpha + c * da) / (m.gear_efficiency * gear_ratio * m.torque_constant)
+            di = _derivative(current, T)
+            V = m.inductance * di + m.resistance * current + m.back_emf_constant * gear_ratio * da
+            statics = {"gear_ratio": gear_ratio, "spring_stiffness": K}
+        Vh = np.fft.rfft(V) / M
+        shift = np.angle(1j * Vh[1]) / w  # V₁ = A sin(ωt + φ), φ = ω·shift: the start runs shift later
+        tt = np.arange(M) * T / M
+        Vs = _interp(V, T, tt - shift)
+        Vsh = np.fft.rfft(Vs) / M
+        guess = dict(statics)
+        for nm in ("hinge_stiffness", "hinge_damping", "rest_angle", "natural_frequency"):
+            if nm in self.variable_names:
+                guess[nm] = passive.variables[nm]
+        for k in range(1, s.harmonics + 1):
+            if k > 1:
+                guess[f"voltage_cos{k}"] = float(2 * Vsh[k].real)
+            guess[f"voltage_sin{k}"] = float(-2 * Vsh[k].imag)
+        def shifted(name):
+            return lambda tq: passive.sample(name, np.asarray(tq, float) - shift)[1]
+
+        guess["roll"] = lambda tq: a0 * np.sin(w * (np.asarray(tq) - shift))
+        guess["roll_rate"] = lambda tq: a0 * w * np.cos(w * (np.asarray(tq) - shift))
+        for nm in ("pitch", "pitch_rate", "q", "dq"):
+            if nm in self.ocp.names("state"):
+                guess[nm] = shifted(nm)
+        if current is not None:
+            guess["current"] = lambda tq: _interp(current, T, np.asarray(tq) - shift)
+        w0 = self.nlp.initial_guess(guess, pars)
+        return self.nlp.consistent_states(w0, self.nlp.parameter_vector(pars), iterations=iterations)
+
+
+def _interp(values: np.ndarray, period: float, t) -> np.ndarray:
+    """Trigonometric interpolation of uniform samples of a periodic signal at times ``t``."""
+    M = values.size
+    c = np.fft.rfft(values) / M
+    k = np.arange(c.size)
+    ph = np.exp(2j * math.pi * np.outer(np.atleast_1d(t) / period, k))
+    wts = np.where((k == 0) | ((M % 2 == 0) & (k == M // 2)), 1.0, 2.0)
+    return (ph * (wts * c)).real.sum(axis=1)
+
+
+def _derivative(values: np.ndarray, period: float) -> np.ndarray:
+    """Spectral time derivative of uniform samples of a periodic signal."""
+    M = values.size
+    c = np.fft.rfft(values)
+    k = np.arange(c.size)
+    d = 1j * 2 * math.pi * k / period * c
+    if M % 2 == 0:
+        d[-1] = 0.0
+    return np.fft.irfft(d, M)
