@@ -214,11 +214,13 @@ class ActuatorCodesignProblem(ArticulatedHover):
 
     # -- starts ------------------------------------------------------------------------------------
     def start_from(self, passive: Solution, passive_problem: PassivePitchProblem, *, transmission: float = 2666.0,
-                   gear_ratio: float = 1.0, parameters: dict | None = None, iterations: int = 10) -> np.ndarray:
+                   gear_ratio: float = 1.0, stiffness: float | None = None, parameters: dict | None = None,
+                   iterations: int = 10) -> np.ndarray:
         """A start from a passive-pitch optimum (prescribed harmonic roll): the actuator's stiffness (or
         spring) is fitted to cancel the roll torque's in-phase part, the drive that reproduces that roll
         is computed from the coupled equations and projected on the voltage harmonics (time origin
-        shifted so that its first cosine vanishes), then the states are projected on the collocation."""
+        shifted so that its first cosine vanishes), then the states are projected on the collocation.
+        ``stiffness`` (k_a in N/m, or k_s in N·m/rad for DC) replaces the fitted value (e.g. one to be fixed)."""
         s = self.spec
         pars = self.parameters(**(parameters or passive.parameters))
         M = 256
@@ -232,7 +234,7 @@ class ActuatorCodesignProblem(ArticulatedHover):
             act = s.linear
             J, c = act.mass / transmission**2, act.damping / transmission**2
             K = max(-np.mean((tau + J * dda + c * da) * alpha) / np.mean(alpha**2), 0.0)
-            k_a = float(np.clip(K * transmission**2, *act.stiffness_bounds))
+            k_a = float(np.clip(K * transmission**2 if stiffness is None else stiffness, *act.stiffness_bounds))
             K = k_a / transmission**2
             V = transmission * (tau + J * dda + K * alpha + c * da) / act.force_per_volt
             statics = {"actuator_stiffness": k_a, "transmission": transmission}
@@ -240,7 +242,8 @@ class ActuatorCodesignProblem(ArticulatedHover):
         else:
             m = s.motor
             J, c = (m.rotor_inertia + m.gear_inertia) * gear_ratio**2, m.viscous_friction * gear_ratio**2
-            K = float(np.clip(-np.mean((tau + J * dda + c * da) * alpha) / np.mean(alpha**2), *m.spring_bounds))
+            K = -np.mean((tau + J * dda + c * da) * alpha) / np.mean(alpha**2) if stiffness is None else stiffness
+            K = float(np.clip(K, *m.spring_bounds))
             current = (tau + J * dda + K * alpha + c * da) / (m.gear_efficiency * gear_ratio * m.torque_constant)
             di = _derivative(current, T)
             V = m.inductance * di + m.resistance * current + m.back_emf_constant * gear_ratio * da
