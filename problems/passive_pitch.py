@@ -1,0 +1,215 @@
+"""Hover at minimum RMS power with a passive pitch hinge, compared with active pitch (Table 5.2 problem).
+
+    python problems/passive_pitch.py [--intervals 40] [--degree 3] [--out results/passive_pitch] [--json] [--no-plots]
+
+Same insect (Table 5.1 hawkmoth), same objective (P_RMS of the drive, lift = weight), one table: active
+pitch (flapopt's hover optimum, the seed's Table 5.2 problem) vs passive pitch, rigid vs elastic wing,
+for the Table 5.1 pitch axis (mid-chord, x_s = 0) and for a pitch axis on the root leading edge
+(x_s = b, as the Ch. 4 wing). The headline (top-level JSON keys) is the passive, leading-edge, elastic
+optimum; ``comparison`` holds every row. Writes results/passive_pitch/: summary.json, figures.
+
+For batches (flapopt batch) the module exposes ``build_problem(**settings)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+
+import numpy as np
+
+from flapopt.cli._script import Parser, check_intervals, output_directory, run
+from flapopt.design.hover import HoverProblem, HoverSpec
+from flapopt.design.hover import summarise as hover_summary
+from flapopt.design.passive_pitch import (
+    PARAMETER_RANGES,
+    PassivePitchProblem,
+    PassivePitchSpec,
+    summarise,
+    wing_with_axis_offset,
+)
+from flapopt.errors import InputError
+from flapopt.model.hinge import ArticulatedWingModel
+from flapopt.model.presets import hawkmoth_ch5
+
+AXES = {"mid_chord": 0.0, "leading_edge": 11.62e-3}  # x_s (m): Table 5.1; the root leading edge (x_s = b)
+SEED_TABLE_5_2 = {"configuration": "seed Table 5.2 (active pitch, mid-chord, elastic)", "roll_amplitude_deg": 59.5,
+                  "pitch_amplitude_deg": 68.7, "pitch_phase_rad": 1.58, "natural_frequency_hz": 84.6}
+ROW_KEYS = ("success", "power_rms_W", "lift_to_weight", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
+            "natural_frequency_hz", "hinge_stiffness_Nm_per_rad", "roll_torque_rms_Nm", "floquet_max_abs",
+            "active_bounds", "reasons")
+
+
+def insect(axis: str):
+    if axis not in AXES:
+        raise InputError(f"axis must be one of {', '.join(AXES)}, got {axis!r}")
+    moth = hawkmoth_ch5()
+    return moth if AXES[axis] == 0 else dataclasses.replace(moth, wing=wing_with_axis_offset(moth.wing, AXES[axis]))
+
+
+def parse_args(argv=None):
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--intervals", type=int, default=40, help="collocation intervals (2..2000)")
+    p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
+    p.add_argument("--out", default="results/passive_pitch", help="output directory")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    a = p.parse_args(argv)
+    check_intervals(p, a.intervals, a.degree)
+    return a
+
+
+def active_row(axis: str, elastic: bool, intervals: int, degree: int) -> tuple[dict, object, object]:
+    ins = insect(axis)
+    hp = HoverProblem(ins, HoverSpec(elastic=elastic), intervals=intervals, degree=degree,
+                      ipopt_options={"ipopt.max_iter": 300})
+    sol = hp.solve(hp.start(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(68), pitch_phase=1.6,
+                            natural_frequency=2 * math.pi * 84.6))
+    s = hover_summary(hp, sol) if sol.converged else {"success": False, "reasons": sol.reasons}
+    if sol.converged:  # the roll torque that an actuator supplies along the optimum (pitch driven too)
+        wing = hp.wing_at(sol)
+        am = ArticulatedWingModel(wing, ins.coefficients, free=())
+        t = np.arange(200) * sol.T / 200
+        ev = hp.kinematics_of(sol).evaluate(t)
+        n = am.n_modes
+        q = np.atleast_2d(sol.sample("q", t)[1]).reshape(200, n) if n else np.zeros((200, 0))
+        dq = np.atleast_2d(sol.sample("dq", t)[1]).reshape(200, n) if n else np.zeros((200, 0))
+        w = wing.modes.natural_frequency if n else np.zeros(0)
+        z = wing.modes.damping_ratio if n else np.zeros(0)
+        tau = [am.evaluate(theta=ev["angles"][i], dtheta=ev["rates"][i], ddtheta=ev["accels"][i], q=q[i], dq=dq[i],
+                           omega_n=w, zeta=z)["torque_required"] for i in range(200)]
+        tau = np.array(tau)
+        s["roll_torque_rms_Nm"] = float(np.sqrt(np.mean(tau[:, 0] ** 2)))
+        s["pitch_torque_rms_Nm"] = float(np.sqrt(np.mean(tau[:, 1] ** 2)))
+    s["configuration"] = f"active pitch, {axis.replace('_', '-')} axis, {'elastic' if elastic else 'rigid'}"
+    return s, hp, sol
+
+
+def passive_row(axis: str, elastic: bool, intervals: int, degree: int) -> tuple[dict, object, object]:
+    pp = PassivePitchProblem(insect(axis), PassivePitchSpec(elastic=elastic), intervals=intervals, degree=degree,
+                             ipopt_options={"ipopt.max_iter": 300})
+    sol = pp.solve(pp.start(roll_amplitude=math.radians(50 if axis == "leading_edge" else 60),
+                            pitch_amplitude=math.radians(65), pitch_phase=1.6, natural_frequency=2 * math.pi * 84.6))
+    s = summarise(pp, sol)
+    s["configuration"] = f"passive pitch, {axis.replace('_', '-')} axis, {'elastic' if elastic else 'rigid'}"
+    return s, pp, sol
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    out = output_directory(args.out)
+    rows, keep = [SEED_TABLE_5_2], {}
+    for axis in AXES:
+        for elastic in (True, False):
+            for kind, fn in (("active", active_row), ("passive", passive_row)):
+                s, prob, sol = fn(axis, elastic, args.intervals, args.degree)
+                rows.append({"configuration": s["configuration"], **{k: s.get(k) for k in ROW_KEYS}})
+                keep[(kind, axis, elastic)] = (s, prob, sol)
+    head, pp, sol = keep[("passive", "leading_edge", True)]
+    summary = dict(head)
+    summary["comparison"] = rows
+    summary["intervals"], summary["degree"] = args.intervals, args.degree
+    summary["units"] = {"power_rms_W": "W (one wing)", "hinge_stiffness_Nm_per_rad": "N·m/rad",
+                        "hinge_damping_Nms_per_rad": "N·m·s/rad", "rest_angle_deg": "deg", "pitch_phase_rad":
+                        "rad, β ≈ β₀ sin(ωt + φ_β) with roll α₀ sin ωt", "roll_torque_rms_Nm": "N·m"}
+    if not args.no_plots:
+        summary["figures"] = [plot(out, keep)]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    (out / "solution.json").write_text(sol.to_json())
+    if args.json:
+        print(json.dumps(summary, indent=2, default=float))
+    else:
+        for r in rows:
+            print(f"{r['configuration']:48s} P_RMS={r.get('power_rms_W')!s:.8s} W  success={r.get('success')}  "
+                  f"beta0={r.get('pitch_amplitude_deg')!s:.6s} deg  Floquet={r.get('floquet_max_abs')!s:.6s}")
+        print(f"wrote {out}/summary.json")
+    return 0
+
+
+def plot(out, keep) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    for (kind, axis, elastic), (_, prob, sol) in keep.items():
+        if axis != "leading_edge" or not elastic or not sol.converged:
+            continue
+        t = np.linspace(0, sol.T, 300, endpoint=False) + float(sol.value(prob.ocp.at_t0(prob.ocp.t)))
+        if kind == "passive":
+            _, beta = sol.sample("pitch", t)
+            _, p = sol.sample("drive_power", t)
+            _, tau = sol.sample("roll_torque", t)
+        else:
+            kin = prob.kinematics_of(sol).evaluate(t)
+            beta = kin["angles"][:, 1]
+            _, p = sol.sample("power", t)
+            p, tau = -p, np.full_like(t, np.nan)
+        ax[0].plot(t * 1e3, np.degrees(beta), label=f"{kind} pitch")
+        ax[1].plot(t * 1e3, p, label=kind)
+        ax[2].plot(t * 1e3, tau * 1e3, label=kind)
+    ax[0].set_ylabel("β (deg)")
+    ax[1].set_ylabel("drive power (W)")
+    ax[2].set_ylabel("roll torque (mN·m)")
+    ax[2].set_xlabel("t (ms)")
+    for a in ax:
+        a.legend()
+        a.grid(True, alpha=0.3)
+    fig.suptitle("Leading-edge axis, elastic wing: active vs passive pitch")
+    path = out / "passive_vs_active.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return str(path)
+
+
+# -- batch interface (flapopt batch) -----------------------------------------------------------------------
+
+
+class _BatchPassivePitch:
+    """The passive-pitch problem in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``."""
+
+    parameters = {"frequency_hz": 25.0, "body_mass_kg": 1.648e-3, "damping_ratio": 0.01,
+                  "hinge_stiffness_Nm_per_rad": None}
+    parameter_info = {
+        "frequency_hz": {"type": "number", "ge": PARAMETER_RANGES["frequency_hz"][0],
+                         "le": PARAMETER_RANGES["frequency_hz"][1], "unit": "Hz"},
+        "body_mass_kg": {"type": "number", "ge": PARAMETER_RANGES["body_mass"][0],
+                         "le": PARAMETER_RANGES["body_mass"][1], "unit": "kg"},
+        "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
+        "hinge_stiffness_Nm_per_rad": {"type": "number", "ge": 1e-7, "le": 1e-1, "unit": "N·m/rad",
+                                       "doc": "fixed hinge stiffness (None: optimised)"},
+    }
+    default_time_limit_s = 120.0  # a solve takes ~1 s plus the 30-beat re-simulation
+
+    def __init__(self, intervals: int = 40, degree: int = 3, axis: str = "leading_edge", elastic: bool = True):
+        self.problem = PassivePitchProblem(insect(axis), PassivePitchSpec(elastic=elastic), intervals=intervals,
+                                           degree=degree, ipopt_options={"ipopt.max_iter": 300})
+
+    def solve(self, params: dict, *, start: int = 0, seed: int = 0, max_iter=None, warm_start=None):
+        unknown = set(params) - set(self.parameters)
+        if unknown:
+            raise ValueError(f"unknown parameter(s): {sorted(unknown)}; allowed: {sorted(self.parameters)}")
+        pp = self.problem
+        pars = pp.parameters(body_mass=params.get("body_mass_kg"), frequency_hz=params.get("frequency_hz"),
+                             damping_ratio=params.get("damping_ratio"))
+        rng = np.random.default_rng([seed, start])
+        k = params.get("hinge_stiffness_Nm_per_rad")
+        w0 = pp.start(roll_amplitude=math.radians(rng.uniform(40, 65)),
+                      pitch_amplitude=math.radians(rng.uniform(50, 75)), pitch_phase=rng.uniform(1.3, 1.9),
+                      natural_frequency=2 * math.pi * rng.uniform(60, 150),
+                      parameters=pars)
+        return pp.solve(w0, parameters=pars, fix=None if k is None else {"hinge_stiffness": k}, max_iter=max_iter)
+
+
+def build_problem(**settings):
+    """Factory for ``flapopt batch``: settings ``intervals``, ``degree``, ``axis`` (leading_edge | mid_chord),
+    ``elastic``."""
+    return _BatchPassivePitch(**settings)
+
+
+if __name__ == "__main__":
+    sys.exit(run(main))
