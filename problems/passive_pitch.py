@@ -13,7 +13,6 @@ For batches (flapopt batch) the module exposes ``build_problem(**settings)``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import sys
@@ -24,29 +23,20 @@ from flapopt.cli._script import Parser, check_intervals, output_directory, run
 from flapopt.design.hover import HoverProblem, HoverSpec
 from flapopt.design.hover import summarise as hover_summary
 from flapopt.design.passive_pitch import (
+    AXES,
     PARAMETER_RANGES,
     PassivePitchProblem,
     PassivePitchSpec,
+    hawkmoth_with_axis,
     summarise,
-    wing_with_axis_offset,
 )
-from flapopt.errors import InputError
 from flapopt.model.hinge import ArticulatedWingModel
-from flapopt.model.presets import hawkmoth_ch5
 
-AXES = {"mid_chord": 0.0, "leading_edge": 11.62e-3}  # x_s (m): Table 5.1; the root leading edge (x_s = b)
 SEED_TABLE_5_2 = {"configuration": "seed Table 5.2 (active pitch, mid-chord, elastic)", "roll_amplitude_deg": 59.5,
                   "pitch_amplitude_deg": 68.7, "pitch_phase_rad": 1.58, "natural_frequency_hz": 84.6}
 ROW_KEYS = ("success", "power_rms_W", "lift_to_weight", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
             "natural_frequency_hz", "hinge_stiffness_Nm_per_rad", "roll_torque_rms_Nm", "floquet_max_abs",
             "active_bounds", "reasons")
-
-
-def insect(axis: str):
-    if axis not in AXES:
-        raise InputError(f"axis must be one of {', '.join(AXES)}, got {axis!r}")
-    moth = hawkmoth_ch5()
-    return moth if AXES[axis] == 0 else dataclasses.replace(moth, wing=wing_with_axis_offset(moth.wing, AXES[axis]))
 
 
 def parse_args(argv=None):
@@ -62,7 +52,7 @@ def parse_args(argv=None):
 
 
 def active_row(axis: str, elastic: bool, intervals: int, degree: int) -> tuple[dict, object, object]:
-    ins = insect(axis)
+    ins = hawkmoth_with_axis(axis)
     hp = HoverProblem(ins, HoverSpec(elastic=elastic), intervals=intervals, degree=degree,
                       ipopt_options={"ipopt.max_iter": 300})
     sol = hp.solve(hp.start(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(68), pitch_phase=1.6,
@@ -88,8 +78,8 @@ def active_row(axis: str, elastic: bool, intervals: int, degree: int) -> tuple[d
 
 
 def passive_row(axis: str, elastic: bool, intervals: int, degree: int) -> tuple[dict, object, object]:
-    pp = PassivePitchProblem(insect(axis), PassivePitchSpec(elastic=elastic), intervals=intervals, degree=degree,
-                             ipopt_options={"ipopt.max_iter": 300})
+    pp = PassivePitchProblem(hawkmoth_with_axis(axis), PassivePitchSpec(elastic=elastic), intervals=intervals,
+                             degree=degree, ipopt_options={"ipopt.max_iter": 300})
     sol = pp.solve(pp.start(roll_amplitude=math.radians(50 if axis == "leading_edge" else 60),
                             pitch_amplitude=math.radians(65), pitch_phase=1.6, natural_frequency=2 * math.pi * 84.6))
     s = summarise(pp, sol)
@@ -186,8 +176,8 @@ class _BatchPassivePitch:
     default_time_limit_s = 120.0  # a solve takes ~1 s plus the 30-beat re-simulation
 
     def __init__(self, intervals: int = 40, degree: int = 3, axis: str = "leading_edge", elastic: bool = True):
-        self.problem = PassivePitchProblem(insect(axis), PassivePitchSpec(elastic=elastic), intervals=intervals,
-                                           degree=degree, ipopt_options={"ipopt.max_iter": 300})
+        self.problem = PassivePitchProblem(hawkmoth_with_axis(axis), PassivePitchSpec(elastic=elastic),
+                                           intervals=intervals, degree=degree, ipopt_options={"ipopt.max_iter": 300})
 
     def solve(self, params: dict, *, start: int = 0, seed: int = 0, max_iter=None, warm_start=None):
         unknown = set(params) - set(self.parameters)

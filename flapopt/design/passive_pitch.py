@@ -135,6 +135,17 @@ def wing_with_axis_offset(wing: Wing, offset_x: float) -> Wing:
     return Wing(new, mass, modes, wing.name + f"-axis{offset_x * 1e3:.2f}mm", wing.source)
 
 
+AXES = {"mid_chord": 0.0, "leading_edge": 11.62e-3}
+"""Pitch-axis positions x_s (m) of the comparison: Table 5.1's mid-chord line; the root leading edge (x_s = b)."""
+
+
+def hawkmoth_with_axis(axis: str = "leading_edge") -> Insect:
+    """The Table 5.1 hawkmoth with its pitch axis at one of :data:`AXES` (:func:`wing_with_axis_offset`)."""
+    check_choice("axis", axis, AXES)
+    moth = hawkmoth_ch5()
+    return moth if AXES[axis] == 0 else dataclasses.replace(moth, wing=wing_with_axis_offset(moth.wing, AXES[axis]))
+
+
 class ArticulatedHover:
     """Common part of the hover problems with solved-for angles: wing, lift, power, periodicity, rechecks.
 

@@ -1,0 +1,183 @@
+"""Actuator–wing co-design: roll driven by a linear (piezo-class) actuator or the Ch. 3 DC motor + gear.
+
+    python problems/actuator_codesign.py [--intervals 40] [--degree 3] [--sweep-points 9] [--out DIR]
+                                         [--json] [--no-plots]
+
+Table 5.1 hawkmoth wing with its pitch axis on the root leading edge, passive pitch hinge, elastic wing.
+Linear actuator: transmission T, stiffness k_a, the voltage harmonics, hinge and ω₁ for minimum RMS drive
+power (mechanical: Θ V δ̇, see flapopt.design.actuator_codesign). DC motor (flapopt.stage parameters,
+RE 30 + EPOS2): gear ratio N, parallel spring k_s, voltage, hinge and ω₁ for minimum mean electrical power.
+Continuation sweeps (flapopt.ocp.sweep) of power vs T and vs k_a, with the resonances marked. The
+headline (top-level keys) is the linear-actuator optimum; ``dc_motor`` holds the DC one.
+
+For batches (flapopt batch) the module exposes ``build_problem(**settings)``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+
+from flapopt.cli._script import Parser, check_intervals, output_directory, run
+from flapopt.design.actuator_codesign import ActuatorCodesignProblem, ActuatorSpec
+from flapopt.design.passive_pitch import P_REF, PassivePitchProblem, PassivePitchSpec, hawkmoth_with_axis, summarise
+from flapopt.ocp import continuation
+from flapopt.stage.wing_drive import dc_motor_from_stage
+
+
+def parse_args(argv=None):
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--intervals", type=int, default=40, help="collocation intervals (2..2000)")
+    p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
+    p.add_argument("--sweep-points", type=int, default=9, help="points per continuation sweep (2..200)")
+    p.add_argument("--out", default="results/actuator_codesign", help="output directory")
+    p.add_argument("--no-plots", action="store_true", help="skip the sweeps and the figures")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    a = p.parse_args(argv)
+    check_intervals(p, a.intervals, a.degree)
+    if not 2 <= a.sweep_points <= 200:
+        p.error(f"--sweep-points must be an integer in 2..200, got {a.sweep_points}")
+    return a
+
+
+def passive_optimum(intervals: int, degree: int):
+    pp = PassivePitchProblem(hawkmoth_with_axis("leading_edge"), PassivePitchSpec(), intervals=intervals, degree=degree,
+                             ipopt_options={"ipopt.max_iter": 300})
+    sol = pp.solve(pp.start(roll_amplitude=math.radians(50), pitch_amplitude=math.radians(65), pitch_phase=1.6,
+                            natural_frequency=2 * math.pi * 84.6))
+    return pp, sol
+
+
+def codesign(kind: str, pp, ps, intervals: int, degree: int):
+    spec = ActuatorSpec(kind=kind, motor=dc_motor_from_stage() if kind == "dc" else None)
+    ap = ActuatorCodesignProblem(hawkmoth_with_axis("leading_edge"), spec, intervals=intervals, degree=degree,
+                                 ipopt_options={"ipopt.max_iter": 500})
+    return ap, ap.solve(ap.start_from(ps, pp))
+
+
+def sweeps(ap, sol, n: int) -> dict:
+    """Power vs transmission (k_a held at the optimum) and vs actuator stiffness (T held), the drive, hinge
+    and ω₁ re-optimised: one warm-started branch each (flapopt.ocp.continuation, as ocp.sweep)."""
+    P = sol.variables
+    out = {}
+    for name, other in (("transmission", "actuator_stiffness"), ("actuator_stiffness", "transmission")):
+        lo, hi = ap.ocp.declared(name).lower[0], ap.ocp.declared(name).upper[0]
+        vals = [v for v in P[name] * np.geomspace(0.25, 4.0, n | 1) if lo <= v <= hi]
+
+        def step(v, warm, name=name, other=other):
+            fix = {name: v, other: P[other]}
+            return ap.nlp.solve(warm=warm, fix=fix) if warm is not None else ap.nlp.solve(guess=sol, fix=fix)
+
+        res = continuation(step, vals, anchor=vals[len(vals) // 2], start=sol, max_failures=2)
+        out[name] = [{"value": float(v), "success": s.success,
+                      "power_rms_W": P_REF * math.sqrt(s.objective) if s.converged else None,
+                      "floquet_max_abs": s.floquet_max_abs if s.converged else None} for v, s in res]
+    return out
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    out = output_directory(args.out)
+    pp, ps = passive_optimum(args.intervals, args.degree)
+    ap, sol = codesign("linear", pp, ps, args.intervals, args.degree)
+    dp, dsol = codesign("dc", pp, ps, args.intervals, args.degree)
+    summary = summarise(ap, sol)
+    summary["objective_kind"] = "RMS of the actuator drive power Θ V δ̇ (mechanical; no electrical loss model)"
+    summary["dc_motor"] = summarise(dp, dsol)
+    summary["dc_motor"]["objective_kind"] = "mean electrical power V i (copper loss included, regenerative)"
+    summary["dc_motor"]["motor"] = dp.spec.motor.name
+    summary["prescribed_roll_passive_pitch"] = {k: ps.summary[k] for k in ("power_rms_W", "roll_torque_rms_Nm")}
+    summary["linear_actuator_parameters"] = {"mass_kg": ap.spec.linear.mass, "force_per_volt_N_per_V":
+                                             ap.spec.linear.force_per_volt, "voltage_max_V": ap.spec.linear.voltage_max,
+                                             "stroke_max_m": ap.spec.linear.stroke_max, "source": ap.spec.linear.source}
+    if not args.no_plots and sol.success:
+        sw = sweeps(ap, sol, args.sweep_points)
+        summary["sweeps"] = sw
+        summary["figures"] = [plot(out, ap, sol, sw)]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    (out / "solution.json").write_text(sol.to_json())
+    if args.json:
+        print(json.dumps(summary, indent=2, default=float))
+    else:
+        for k in ("status", "success", "power_rms_W", "lift_to_weight", "floquet_max_abs", "transmission_rad_per_m",
+                  "actuator_stiffness_N_per_m", "roll_natural_frequency_hz", "natural_frequency_hz", "active_bounds"):
+            print(f"{k:32s} {summary.get(k)}")
+        print(f"{'dc electrical_power_mean_W':32s} {summary['dc_motor'].get('electrical_power_mean_W')}")
+        print(f"wrote {out}/summary.json")
+    return 0
+
+
+def plot(out, ap, sol, sw) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    P = sol.variables
+    I_roll = ap.model.inertia[0]
+    f, w1 = sol.parameters["frequency_hz"], P.get("natural_frequency", math.nan) / 2 / math.pi
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for a, name, unit in ((ax[0], "transmission", "rad/m"), (ax[1], "actuator_stiffness", "N/m")):
+        rows = [r for r in sw[name] if r["success"]]
+        a.loglog([r["value"] for r in rows], [r["power_rms_W"] for r in rows], "o-", label="re-optimised")
+        a.axvline(P[name], color="k", ls=":", label="optimum")
+        # where the actuator-wing roll oscillator sqrt(k_a/T² / I_xx) is at f and at the wing's ω₁
+        marks = ((f, "--", f"roll resonance = f ({f:g} Hz)"), (w1, "-.", f"roll resonance = ω₁ ({w1:.0f} Hz)"))
+        for freq, style, lab in marks:
+            K = I_roll * (2 * math.pi * freq) ** 2
+            x = math.sqrt(P["actuator_stiffness"] / K) if name == "transmission" else K * P["transmission"] ** 2
+            a.axvline(x, color="r", ls=style, label=lab)
+        a.set_xlabel(f"{name} ({unit})")
+        a.set_ylabel("RMS drive power (W)")
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle("Linear actuator + passive pitch + elastic wing: power vs transmission and stiffness")
+    fig.tight_layout()
+    path = out / "resonance_sweeps.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return str(path)
+
+
+# -- batch interface ---------------------------------------------------------------------------------------
+
+
+class _BatchActuator:
+    """The linear-actuator co-design in the batch protocol; ``transmission_rad_per_m`` may be fixed."""
+
+    parameters = {"frequency_hz": 25.0, "body_mass_kg": 1.648e-3, "damping_ratio": 0.01,
+                  "transmission_rad_per_m": None}
+    parameter_info = {"frequency_hz": {"type": "number", "ge": 0.1, "le": 2000.0, "unit": "Hz"},
+                      "body_mass_kg": {"type": "number", "ge": 1e-7, "le": 10.0, "unit": "kg"},
+                      "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
+                      "transmission_rad_per_m": {"type": "number", "ge": 300.0, "le": 3e4, "unit": "rad/m"}}
+    default_time_limit_s = 300.0
+
+    def __init__(self, intervals: int = 40, degree: int = 3):
+        self.pp, self.ps = passive_optimum(intervals, degree)
+        self.ap = ActuatorCodesignProblem(hawkmoth_with_axis("leading_edge"), ActuatorSpec(), intervals=intervals,
+                                          degree=degree, ipopt_options={"ipopt.max_iter": 500})
+
+    def solve(self, params: dict, *, start: int = 0, seed: int = 0, max_iter=None, warm_start=None):
+        unknown = set(params) - set(self.parameters)
+        if unknown:
+            raise ValueError(f"unknown parameter(s): {sorted(unknown)}; allowed: {sorted(self.parameters)}")
+        pars = self.ap.parameters(body_mass=params.get("body_mass_kg"), frequency_hz=params.get("frequency_hz"),
+                                  damping_ratio=params.get("damping_ratio"))
+        T = params.get("transmission_rad_per_m")
+        rng = np.random.default_rng([seed, start])
+        T0 = T or float(rng.uniform(1500, 3500))
+        w0 = self.ap.start_from(self.ps, self.pp, transmission=T0, parameters=pars)
+        return self.ap.solve(w0, parameters=pars, fix=None if T is None else {"transmission": T}, max_iter=max_iter)
+
+
+def build_problem(**settings):
+    """Factory for ``flapopt batch``: settings ``intervals``, ``degree``."""
+    return _BatchActuator(**settings)
+
+
+if __name__ == "__main__":
+    sys.exit(run(main))
