@@ -11,6 +11,7 @@ nav:
       - Batch runs and Dask clusters: batch.md
       - Rotation-stage controller report: stage.md
       - Steering and minimum-time transitions: steering.md
+      - Passive pitch and actuator coupling: passive_pitch.md
       - Wing modes from plate FE or ABAQUS: fem.md
       - Reproducing the dissertation: reproduction.md
   - Theory:

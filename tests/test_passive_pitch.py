@@ -268,3 +268,23 @@ def test_bad_axis_offset_and_parameters_are_refused():
         pp.parameters(frequency_hz=-3.0)
     with pytest.raises(InputError, match="fix= takes"):
         pp.solve(fix={"span": 1.0})
+
+
+def test_passive_pitch_script_json_and_bad_option(tmp_path):
+    import json
+    import pathlib
+    import subprocess
+    import sys
+
+    script = pathlib.Path(__file__).resolve().parents[1] / "problems" / "passive_pitch.py"
+    p = subprocess.run([sys.executable, str(script), "--json", "--no-plots", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    for k in ("status", "success", "power_rms_W", "lift_to_weight", "floquet_max_abs", "active_bounds",
+              "hinge_stiffness_Nm_per_rad", "hinge_damping_Nms_per_rad", "rest_angle_deg", "pitch_amplitude_deg",
+              "pitch_phase_rad", "roll_torque_rms_Nm", "comparison"):
+        assert k in out, k
+    assert out["success"] and len(out["comparison"]) == 9
+    bad = subprocess.run([sys.executable, str(script), "--intervals", "1"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--intervals" in bad.stderr and "Traceback" not in bad.stderr
