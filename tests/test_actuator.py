@@ -136,3 +136,31 @@ def test_bad_actuator_parameters_are_refused():
         dataclasses.replace(dc_motor_from_stage(), gear_efficiency=1.5)
     with pytest.raises(InputError, match="resistance"):
         DCMotor(resistance=-1.0, inductance=1e-4, torque_constant=0.02, back_emf_constant=0.02, rotor_inertia=1e-6)
+
+
+def test_actuator_script_rejects_bad_options_in_one_line():
+    import pathlib
+    import subprocess
+    import sys
+
+    script = pathlib.Path(__file__).resolve().parents[1] / "problems" / "actuator_codesign.py"
+    bad = subprocess.run([sys.executable, str(script), "--sweep-points", "1"], capture_output=True, text=True,
+                         timeout=120)
+    assert bad.returncode == 2 and "--sweep-points" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_actuator_batch_factory_solves_one_case():
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "problems" / "actuator_codesign.py"
+    spec = importlib.util.spec_from_file_location("actuator_codesign_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    prob = mod.build_problem(intervals=40)
+    assert set(prob.parameter_info) == set(prob.parameters) and prob.default_time_limit_s > 0
+    sol = prob.solve({"transmission_rad_per_m": 2000.0}, start=0, seed=0)
+    assert sol.success, sol.reasons
+    assert sol.variables["transmission"] == pytest.approx(2000.0)
+    rec = sol.to_record()
+    assert rec["success"] and "power_rms_W" in rec["outputs"]
