@@ -113,6 +113,12 @@ def test_fix_bounds_active_bounds_and_warnings(osc):
         nlp.solve(bounds={"amplitude": (0, 1)})
 
 
+@pytest.mark.parametrize("mode", ["expanded", "interpreted", "compiled"])
+def test_floquet_multipliers_in_every_kernel_mode(mode):
+    sol = oscillator(zeta=0.05).transcribe(intervals=30, kernels=mode).solve()
+    assert sol.stable and sol.floquet_max_abs == pytest.approx(math.exp(-2 * math.pi * 0.05), rel=1e-5)
+
+
 def test_unstable_orbit_is_not_a_success():
     # negative damping: the periodic orbit exists (forced) but no simulation would settle on it
     nlp = oscillator(zeta=-0.05).transcribe(intervals=30)
@@ -258,7 +264,8 @@ def test_every_kernel_mode_gives_the_same_solution(tmp_path, monkeypatch, family
     for m, s in sols.items():
         assert s.success, m
         assert s.objective == pytest.approx(sols["expanded"].objective, rel=1e-10), m
-        np.testing.assert_allclose(s.w, sols["expanded"].w, rtol=1e-7, atol=1e-9)
+        assert s.value("T") == pytest.approx(sols["expanded"].value("T"), rel=1e-9)
+        np.testing.assert_allclose(s.w, sols["expanded"].w, rtol=1e-7, atol=1e-9)  # the same NLP, the same path
     # the library is cached by structure, and serves every grid size of the problem
     again = ocp.transcribe(intervals=25, family=family, kernels="compiled")
     assert len(list(tmp_path.glob("kernels_*.so"))) == 1
@@ -266,29 +273,30 @@ def test_every_kernel_mode_gives_the_same_solution(tmp_path, monkeypatch, family
     assert again.solve().success
 
 
-@pytest.mark.parametrize("mode", ["expanded", "interpreted"])
-def test_every_jacobian_and_hessian_row_and_column_stays_local_to_an_interval(mode):
-    # the structure behind the linear build: no row or column of jac_g or hess_l grows with N
-    # (a shared static is a dense column, a summed integral constraint a dense row)
+def test_expanded_jacobian_and_hessian_rows_and_columns_stay_local_to_an_interval():
+    # the structure behind the linear build of the expanded NLP: no row or column of jac_g or hess_l
+    # grows with N (a shared static would be a dense column, a summed integral constraint a dense row)
     def widest(N):
-        nlp = oscillator().transcribe(intervals=N, kernels=mode)
-        if mode == "expanded":
-            f = ca.Function("g", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]]).expand()
-            Jg = f.sparsity_jac(0, 0)
-            lag = ca.Function("L", [nlp._nlp["x"], nlp._nlp["p"]],
-                              [nlp._nlp["f"] + ca.dot(ca.MX.ones(nlp.ng), nlp._nlp["g"])]).expand()
-            w = ca.SX.sym("w", nlp.nw)
-            H = ca.hessian(lag(w, ca.SX.sym("c", nlp.nc)), w)[0].sparsity()
-        else:  # the functions Ipopt is given
-            Jg = nlp.jacobian_function().sparsity_out(1)
-            H = nlp._nlp_options["hess_lag"].sparsity_out(0)
-            H = H + H.T
+        nlp = oscillator().transcribe(intervals=N, kernels="expanded")
+        f = ca.Function("g", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]]).expand()
+        Jg = f.sparsity_jac(0, 0)
+        lag = ca.Function("L", [nlp._nlp["x"], nlp._nlp["p"]],
+                          [nlp._nlp["f"] + ca.dot(ca.MX.ones(nlp.ng), nlp._nlp["g"])]).expand()
+        w = ca.SX.sym("w", nlp.nw)
+        H = ca.hessian(lag(w, ca.SX.sym("c", nlp.nc)), w)[0].sparsity()
         rows = np.bincount(Jg.row(), minlength=Jg.size1()).max()
         cols = np.diff(np.asarray(Jg.colind())).max()
         hcols = np.diff(np.asarray(H.colind())).max()
         return rows, cols, hcols
 
     assert widest(10) == widest(40)
+
+
+def test_kernels_do_not_depend_on_the_grid():
+    # with kernels nothing is differentiated per grid: the interval kernels are the same for every N
+    a, b = (oscillator().transcribe(intervals=N, kernels="interpreted") for N in (10, 40))
+    assert a.kernels.key() == b.kernels.key()
+    assert a.nw == oscillator().transcribe(intervals=10, kernels="expanded").nw  # one NLP in every mode
 
 
 def test_compiled_falls_back_cleanly_without_a_compiler(tmp_path, monkeypatch):

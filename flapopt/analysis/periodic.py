@@ -17,6 +17,8 @@ import numpy as np
 from flapopt.errors import InputError, NoPeriodicSolution
 
 TOL = {"abstol": 1e-12, "reltol": 1e-10, "max_num_steps": 500000}
+STALL_TOL = 1e-6
+"""Largest (scaled) shooting residual accepted when Newton stalls at the integrator's accuracy."""
 
 
 def _check_rhs(rhs: ca.Function) -> int:
@@ -61,7 +63,9 @@ def periodic_orbit(rhs: ca.Function, x0, t0: float, period: float, *, scale=None
                    max_iter: int = 12) -> Orbit:
     """Solve x(t₀ + T) = x(t₀) by Newton's method from ``x0`` (CVODES with forward sensitivities).
 
-    ``scale`` (nx,) makes the residual dimensionless (default 1); converged when its max-norm ≤ ``tol``.
+    ``scale`` (nx,) makes the residual dimensionless (default 1); converged when its max-norm ≤ ``tol``,
+    or when Newton has stalled at the integrator's own accuracy (two steps without halving the residual)
+    below ``STALL_TOL`` — stiff orbits (a stiff hinge) cannot be closed below CVODES's noise.
     Raises :class:`~flapopt.errors.NoPeriodicSolution` if Newton does not converge.
     """
     nx = _check_rhs(rhs)
@@ -72,11 +76,14 @@ def periodic_orbit(rhs: ca.Function, x0, t0: float, period: float, *, scale=None
     sc = np.ones(nx) if scale is None else np.asarray(scale, float)
     x = np.asarray(x0, float).copy()
     res = np.inf
+    history = []
     for it in range(1, max_iter + 1):
         xT_, Phi = (np.asarray(v, float) for v in G(x))
         r = xT_.ravel() - x
         res = float(np.max(np.abs(r / sc)))
-        if res <= tol:
+        history.append(res)
+        stalled = len(history) >= 3 and history[-1] > 0.5 * history[-3]
+        if res <= tol or (stalled and res <= STALL_TOL):
             return Orbit(x, Phi, np.linalg.eigvals(Phi), res, it)
         A = Phi - np.eye(nx)
         try:

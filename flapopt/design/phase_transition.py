@@ -108,12 +108,15 @@ class PhaseTransitionProblem:
     intervals, degree : collocation grid (N, d)
     path_at_ends : bool
         Torque bound also at t = 0 (default; see :class:`flapopt.ocp.Collocation`).
+    kernels : str, optional
+        How the NLP is evaluated (:class:`flapopt.ocp.Collocation`).
     """
 
     STATES = ("phi_right", "phase_rate_right", "phi_left", "phase_rate_left", "momentum")
 
     def __init__(self, spec: TransitionSpec | None = None, insect: Insect | None = None, *,
-                 intervals: int = 40, degree: int = 3, ipopt_options: dict | None = None, path_at_ends: bool = True):
+                 intervals: int = 40, degree: int = 3, ipopt_options: dict | None = None, path_at_ends: bool = True,
+                 kernels: str | None = None):
         self.spec = spec or TransitionSpec()
         self.model = SteeringModel(insect, eps=self.spec.aero_eps)
         self.insect = self.model.insect
@@ -123,7 +126,8 @@ class PhaseTransitionProblem:
         self._build_functions()
         self.ocp = self._declare()
         opts = {"ipopt.max_iter": 300, **(ipopt_options or {})}
-        self.nlp = self.ocp.transcribe(intervals, degree, ipopt_options=opts, path_at_ends=path_at_ends)
+        self.nlp = self.ocp.transcribe(intervals, degree, ipopt_options=opts, path_at_ends=path_at_ends,
+                                       kernels=kernels)
 
     # -- model ---------------------------------------------------------------------------
     def _wing_angles(self, t, theta_s, phi, dphi, ddphi):

@@ -112,11 +112,12 @@ def assemble(nlp, kernels=None) -> None:
     stage_lo = np.r_[np.zeros(n_def + n_cont + n_acc), np.tile(plo, d)]
     stage_hi = np.r_[np.zeros(n_def + n_cont + n_acc), np.tile(phi, d)]
     rest, lbg, ubg = [], [np.tile(stage_lo, N)], [np.tile(stage_hi, N)]
-    if nv and N > 1:
+    linked = nv and N > 1 and not nlp.shared_statics
+    if linked:
         rest.append(ca.vec(V[:, 1:] - V[:, :-1]))
         lbg.append(np.zeros(nv * (N - 1)))
         ubg.append(np.zeros(nv * (N - 1)))
-    nlp._n_links = nv * (N - 1)
+    nlp._n_links = nv * (N - 1) if linked else 0
     # path constraints (and control bounds) at the horizon ends that are not collocation points
     ends = [("t0", t_start, x0, u0)]
     if not nlp.periodic and not sch.ends_on_point:
@@ -171,7 +172,8 @@ def assemble(nlp, kernels=None) -> None:
     gs, fs = kernels.stage_eval(w, c)
     gr, jr = R(w, c)
     nlp._nlp = {"x": w, "p": c, "f": fs + jr, "g": ca.vertcat(gs, gr)}
-    gs2, Js, fs2, gfs = kernels.stage_jacobian(w, c)
+    gs2, Js, _, _ = kernels.stage_jacobian(w, c)
+    fs2, gfs = kernels.stage_gradient(w, c)
     Jr, gfr = R_jac(w, c)
     jac_g = ca.Function("nlp_jac_g", [w, c], [ca.vertcat(gs2, gr), ca.vertcat(Js, Jr)], ["x", "p"], ["g", "jac_g_x"])
     grad_f = ca.Function("nlp_grad_f", [w, c], [fs2 + jr, gfs + gfr], ["x", "p"], ["f", "grad_f_x"])

@@ -112,11 +112,12 @@ class Kernels:
         ins = [z, c, s, n_int]
         self.K_eval = ca.Function("flapopt_kernel_eval", ins, ca.cse([g, f]))
         self.K_jac = ca.Function("flapopt_kernel_jac", ins, ca.cse([g, nzs(Jg), f, ca.densify(gf)]))
+        self.K_grad = ca.Function("flapopt_kernel_grad", ins, ca.cse([f, ca.densify(gf)]))
         self.K_hess = ca.Function("flapopt_kernel_hess", [*ins, sig, lam], ca.cse([nzs(H)]))
 
     # -- C code, compiled once per structure -------------------------------------------------
     def key(self) -> str:
-        text = "".join(f.serialize() for f in (self.K_eval, self.K_jac, self.K_hess))
+        text = "".join(f.serialize() for f in (self.K_eval, self.K_jac, self.K_grad, self.K_hess))
         return hashlib.sha256((text + ca.__version__ + " ".join(FLAGS)).encode()).hexdigest()[:24]
 
     def _compile(self):
@@ -127,7 +128,7 @@ class Kernels:
                 raise CompilerUnavailable("compiled kernels need a C compiler (cc or gcc) on PATH; none found")
             with tempfile.TemporaryDirectory() as tmp:
                 cg = ca.CodeGenerator("flapopt_kernels.c", {"with_header": False})
-                for f in (self.K_eval, self.K_jac, self.K_hess):
+                for f in (self.K_eval, self.K_jac, self.K_grad, self.K_hess):
                     cg.add(f)
                 # CasADi's own set-up (multipliers of the final point) differentiates the evaluation kernel
                 # once: give the external its Jacobian under the name CasADi looks for ("jac_" + name)
@@ -140,8 +141,8 @@ class Kernels:
                     raise CompilerUnavailable(f"the C compiler failed ({cc}): {res.stderr.strip()[:300]}")
                 os.replace(part, lib)  # atomic: concurrent builds never load a half-written library
         self.library = str(lib)
-        self.K_eval, self.K_jac, self.K_hess = (ca.external(f.name(), self.library)
-                                                for f in (self.K_eval, self.K_jac, self.K_hess))
+        self.K_eval, self.K_jac, self.K_grad, self.K_hess = (
+            ca.external(f.name(), self.library) for f in (self.K_eval, self.K_jac, self.K_grad, self.K_hess))
 
     # -- scatter of the interval nonzeros into the NLP's matrices ----------------------------------
     def _assembly(self):
@@ -193,6 +194,11 @@ class Kernels:
         """(g, ∂g/∂w sparse (N ngl, nw), f, ∇f (nw,)) of the intervals, MX."""
         g, Jnz, f, gf = self.K_jac.map(self.nlp.N, "serial")(*self.stage_inputs(w, c))
         return ca.vec(g), self.J_stage(ca.vec(Jnz)), ca.sum2(f), self.gf_stage(ca.vec(gf))
+
+    def stage_gradient(self, w, c):
+        """(f, ∇f (nw,)) of the intervals' objective share, MX."""
+        f, gf = self.K_grad.map(self.nlp.N, "serial")(*self.stage_inputs(w, c))
+        return ca.sum2(f), self.gf_stage(ca.vec(gf))
 
     def stage_hessian(self, w, c, sigma, lam_stage):
         """Upper triangle of Σ_k ∇²(σ f_k + λ_kᵀ g_k), sparse (nw, nw), MX."""

@@ -106,13 +106,16 @@ class Collocation:
         mode = _kernel_mode(kernels, compiled)
         t0 = time.perf_counter()
         self._sizes()
-        self._layout()
         build_interval(self)
         self.kernels = None
         self.compile_note = None
         if mode != "expanded" and self._path_needs_z:
             mode = "expanded"  # path constraints on integrals or boundary values couple the intervals
             self.compile_note = "expanded: path constraints refer to point values"
+        # one copy of the statics per interval in every mode: the expanded NLP needs it for a linear build,
+        # and one NLP for all modes gives the same Ipopt path and the same optimum on every path (sharing
+        # them in kernel mode is 25 % cheaper per iteration but takes more iterations from common starts)
+        self._layout(shared_statics=False)
         if mode != "expanded":
             try:
                 self.kernels = Kernels(self, mode)
@@ -159,8 +162,10 @@ class Collocation:
                   *[i.symbol for i in o.integrals]]
         return not any(s.numel() and ca.depends_on(coeff, s) for s in others)
 
-    def _layout(self):
-        """Stage-wise index arrays: stage k = (x_k, v_k, a_k, X_k, U_k); then x_N (not periodic), a_N."""
+    def _layout(self, shared_statics: bool = False):
+        """Stage-wise index arrays: stage k = (x_k, v_k, a_k, X_k, U_k); then x_N (not periodic), a_N.
+
+        ``shared_statics``: v_k is the same variable for every k (else one copy per interval, linked)."""
         N, d = self.N, self.scheme.degree
         nx, nu, nv, nI = self.nx, self.nu, self.nv, self.nA
         off = 0
@@ -172,15 +177,16 @@ class Collocation:
             return idx
 
         xk, v, a, X, U = [], [], [], [], []
-        for _ in range(N):
+        for k in range(N):
             xk.append(take(nx))
-            v.append(take(nv))
+            v.append(v[0] if (shared_statics and k) else take(nv))
             a.append(take(nI))
             X.append(take(nx * d).reshape(d, nx).T)  # column j: the state at collocation point j
             U.append(take(nu * d).reshape(d, nu).T)
         xk.append(xk[0] if self.periodic else take(nx))
         a.append(take(nI))
         self.nw = off
+        self.shared_statics = bool(shared_statics)
         self.idx = {"xk": np.stack(xk, axis=1), "v": np.stack(v, axis=1), "a": np.stack(a, axis=1),
                     "X": np.concatenate(X, axis=1), "U": np.concatenate(U, axis=1)}
 
@@ -550,8 +556,8 @@ class Collocation:
             jX, jx = self._jac_interval_map(w[self.idx["xk"][:, :N]], Xs, Us, Vs, np.tile(c[:, None], (1, N)), zero_a,
                                             zero_a, np.arange(N)[None, :] + self.grid_offset, float(N), z)
             m = nx * d
-            JX = np.asarray(jX).reshape(m, N, m, order="F").transpose(1, 0, 2)
-            Jx = np.asarray(jx).reshape(m, N, nx, order="F").transpose(1, 0, 2)
+            JX = np.asarray(jX).reshape(m, m, N, order="F").transpose(2, 0, 1)  # the map stacks blocks by column
+            Jx = np.asarray(jx).reshape(m, nx, N, order="F").transpose(2, 0, 1)
         dX = -np.linalg.solve(JX, Jx).reshape(N, d, nx, nx)  # vec(X) is column-major: blocks per point
         M = D[0] * np.eye(nx)[None] + np.einsum("j,kjab->kab", D[1:], dX)
         Phi = np.eye(nx)
