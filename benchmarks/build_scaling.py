@@ -49,10 +49,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     resonance = resonance_factory()
-    problems = {
-        "periodic_oscillator_static_and_integral": lambda N: resonance().transcribe(intervals=N),
-        "hover": lambda N: HoverProblem(intervals=N),
-    }
+    problems = {}
+    for mode in ("compiled", "expanded"):  # the default path, and CasADi's AD of the whole (lifted) NLP
+        problems[f"periodic_oscillator_static_and_integral[{mode}]"] = \
+            lambda N, m=mode: resonance().transcribe(intervals=N, kernels=m)
+        problems[f"hover[{mode}]"] = lambda N, m=mode: HoverProblem(intervals=N, kernels=m)
     report = {}
     for name, build in problems.items():
         times = {N: timed(lambda N=N, build=build: build(N), a.repeats if N <= 160 else 1) for N in a.intervals}

@@ -293,9 +293,8 @@ def main():
     if args.dask_cases > 0:
         report["dask"] = _dask_overhead(args.dask_cases)
     mj = report.get("main_job", {})
-    dask_over = None
-    for key in ("dask_overhead_fraction", "dask_overhead_vs_bare"):
-        dask_over = dask_over if dask_over is not None else (report.get("dask") or {}).get(key)
+    runs = {r["label"]: r for r in (report.get("dask") or {}).get("runs", [])}
+    dask_over = runs.get("dask-2", {}).get("overhead_vs_bare")
     report["table"] = {
         "cold_solve_vs_default_path": _row(cold / base["cold_solve_s_median"], 1 / 3),
         "harmonic_balance_slowdown": _row(report["harmonic_balance_slsqp"]["ratio_vs_flapopt"], 20.0, ">="),

@@ -153,3 +153,34 @@ def test_bad_hover_inputs_are_rejected():
         el.solve(natural_frequency=2 * math.pi * 0.01)
     with pytest.raises(InputError, match="natural_frequency"):
         el.solve(natural_frequency=-2 * math.pi * 80)
+
+
+def test_the_same_optimum_on_every_evaluation_path():
+    """Expanded NLP (flapopt 0.1), interpreted kernels, compiled kernels: one NLP, the same optimum and
+    Floquet verdict from the same start (docs/performance.md)."""
+    start = {"roll_amplitude": math.radians(62), "pitch_amplitude": math.radians(66), "pitch_phase": 1.7,
+             "natural_frequency": 2 * math.pi * 90}
+    sols = {}
+    for mode in ("expanded", "interpreted", "compiled"):
+        hp = HoverProblem(kernels=mode, intervals=20)
+        sols[mode] = (hp, hp.solve(hp.start(**start)))
+    ref = sols["expanded"][1]
+    assert ref.success
+    for mode, (hp, s) in sols.items():
+        assert s.success and s.stable == ref.stable, mode
+        assert s.objective == pytest.approx(ref.objective, rel=1e-8), mode
+        assert s.floquet_max_abs == pytest.approx(ref.floquet_max_abs, rel=1e-8), mode
+        for k, v in ref.variables.items():
+            assert s.variables[k] == pytest.approx(v, rel=1e-6, abs=1e-9), (mode, k)
+    assert sols["compiled"][0].nlp.mode in ("compiled", "interpreted")  # interpreted only without a C compiler
+
+
+def test_an_impossible_hover_is_not_reported_as_a_success():
+    # 10 × the body mass cannot hover within a 180° stroke: flapopt 0.1 "succeeded" with a 360° stroke
+    hp = HoverProblem(intervals=20)
+    sol = hp.solve(hp.start(roll_amplitude=math.radians(85), pitch_amplitude=math.radians(60),
+                            natural_frequency=2 * math.pi * 80), parameters={"body_mass": 10 * 1.648e-3})
+    assert not sol.success and sol.reasons
+    if sol.converged:  # an optimum can only sit on the stroke bound
+        assert any(a["name"] == "roll_amplitude" for a in sol.active_bounds)
+    assert abs(sol.variables["roll_amplitude"]) <= math.pi / 2 * (1 + 1e-8)
