@@ -293,7 +293,7 @@ class Solution:
                 raise InputError(f"{item!r} is a {dcl.kind} trajectory: use sample({item!r}) or "
                                  f"value(ocp.at_t0(...)) / value(ocp.at_tf(...))")
         else:
-            expr = ca.SX(item)
+            expr = item if isinstance(item, ca.SX) else ca.SX(item)
         self._require()
         o = self.nlp.ocp
         if o.kind_of(expr) == "path":
@@ -307,7 +307,7 @@ class Solution:
             return self.integrals[item]
         self._require()
         nlp = self.nlp
-        expr = nlp.ocp.outputs[item][0] if isinstance(item, str) else ca.SX(item)
+        expr = nlp.ocp.outputs[item][0] if isinstance(item, str) else (item if isinstance(item, ca.SX) else ca.SX(item))
         k = np.repeat(np.arange(nlp.N), nlp.scheme.degree)
         s = np.tile(nlp.scheme.points, nlp.N)
         vals = self._evaluate(expr, k, s)
@@ -344,7 +344,7 @@ class Solution:
             else:
                 expr = o.declared(item).symbol
         else:
-            expr = ca.SX(item)
+            expr = item if isinstance(item, ca.SX) else ca.SX(item)
         k, s, t = self._grid(grid, refine)
         vals = self._evaluate(expr, k, s)
         return t, (vals[:, 0] if vals.shape[1] == 1 else vals)
@@ -415,9 +415,15 @@ class Solution:
         x, u = nlp.trajectory_at(self.w, k, s)
         h = self.T / nlp.N
         t = self._points["t0"] + (k + s) * h
-        syms = [o.t, o.symbols("state"), o.symbols("control"), o.symbols("variable"), o.symbols("parameter"),
-                *nlp._point_symbols()]
-        f = ca.Function("sample", syms, [ca.vec(expr)]).map(t.size)
+        cache = nlp.__dict__.setdefault("_sample_cache", {})
+        key = (id(expr), t.size)
+        if key not in cache or cache[key][0] is not expr:  # the expression object is kept, so its id stays valid
+            syms = [o.t, o.symbols("state"), o.symbols("control"), o.symbols("variable"), o.symbols("parameter"),
+                    *nlp._point_symbols()]
+            if len(cache) > 256:
+                cache.clear()
+            cache[key] = (expr, ca.Function("sample", syms, [ca.vec(expr)]).map(t.size))
+        f = cache[key][1]
         P = self._point_args()
         res = f(t[None, :], x.T, u.T, P[0], P[1], P[2], P[3], P[4], P[5], P[6])
         return np.asarray(res, float).T
