@@ -117,12 +117,7 @@ def continuation_sweep(problem, param: str, values: Sequence[float], *, fixed: d
     problem = _problem(problem, fixed)
     if param not in problem.parameters:
         raise InputError(f"unknown parameter {param!r}; known: {', '.join(sorted(problem.parameters))}")
-    vals = sorted({float(v) for v in values})
-    if not vals:
-        raise InputError("continuation_sweep needs at least one value")
-    anchor = float(values[0] if anchor is None else anchor)
-    if anchor not in vals:
-        raise InputError(f"anchor {anchor!r} is not one of the sweep values")
+    vals = {float(v) for v in values}  # the values and the anchor are checked by continuation()
     base = dict(params or {})
     order = []
 

@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import argparse
 import errno
-import os
 import pathlib
 import sys
 from collections.abc import Callable
 
-from flapopt.errors import FlapoptRuntimeError, InputError
+from flapopt.errors import FlapoptRuntimeError, InputError, check_output_dir
 
 MAX_INTERVALS = 2000
 """Largest collocation grid a script accepts: the hover NLP at N = 2000 already needs ~1 min to build."""
@@ -41,19 +40,7 @@ def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None) 
 
 def output_directory(path: str, option: str = "--out") -> pathlib.Path:
     """Create (if needed) and check a writable output directory, or raise InputError naming it."""
-    p = pathlib.Path(path)
-    if p.exists() and not p.is_dir():
-        raise InputError(f"{option} {path!r} exists and is not a directory")
-    for parent in p.parents:
-        if parent.exists() and not parent.is_dir():
-            raise InputError(f"{option} {path!r}: {str(parent)!r} is a file, not a directory")
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"{option} {path!r} cannot be created: {exc.strerror}") from exc
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise InputError(f"{option} {path!r} is not writable")
-    return p
+    return check_output_dir(option, path)
 
 
 class Parser(argparse.ArgumentParser):

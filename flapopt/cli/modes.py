@@ -191,32 +191,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _plot(res, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.tri import Triangulation
 
-    n = res.n_modes
-    cols = min(n, 4)
-    rows = int(math.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.6 * rows), squeeze=False)
-    tri = Triangulation(res.points[:, 0] * 1e3, res.points[:, 1] * 1e3, res.triangles)
-    for k, ax in enumerate(axes.ravel()):
-        if k >= n:
-            ax.axis("off")
-            continue
-        phi = res.nodal_shape[:, k]
-        lim = float(np.max(np.abs(phi)))
-        cs = ax.tricontourf(tri, phi, levels=21, cmap="RdBu_r", vmin=-lim, vmax=lim)
-        ax.tricontour(tri, phi, levels=[0.0], colors="k", linewidths=0.8)
-        ax.triplot(tri, color="0.6", linewidth=0.2)
-        ax.set_aspect("equal")
-        ax.set_title(f"mode {k + 1}: {res.natural_frequency_hz[k]:.4g} Hz\n{res.labels[k]}", fontsize=9)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        fig.colorbar(cs, ax=ax, shrink=0.7, label="phi (1/sqrt(kg))")
-    fig.tight_layout()
+    from flapopt.plotting.modes import mode_shape_figure
+
+    fig = mode_shape_figure(res, mesh=True)
     try:
         with naming_path(path):  # an OSError here (disk full) is a runtime fault: the CLI says so, exit 1
             fig.savefig(path, dpi=110)

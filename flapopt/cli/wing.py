@@ -121,37 +121,12 @@ def run(args: argparse.Namespace) -> int:
 
 def plot_modes(defn, res, path: str) -> None:
     """Mode shapes φ_k over the planform, nodal lines, the strut and point masses (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.tri import Triangulation
 
-    n = res.n_modes
-    cols = min(n, 4)
-    rows = int(math.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.8 * rows), squeeze=False)
-    tri = Triangulation(res.points[:, 0] * 1e3, res.points[:, 1] * 1e3, res.triangles)
-    strut = defn.strut_curve() * 1e3 if defn.strut is not None else None
-    for k, ax in enumerate(axes.ravel()):
-        if k >= n:
-            ax.axis("off")
-            continue
-        phi = res.nodal_shape[:, k]
-        lim = float(np.max(np.abs(phi)))
-        cs = ax.tricontourf(tri, phi, levels=21, cmap="RdBu_r", vmin=-lim, vmax=lim)
-        ax.tricontour(tri, phi, levels=[0.0], colors="k", linewidths=0.8)
-        if strut is not None:
-            ax.plot(strut[:, 0], strut[:, 1], color="0.15", linewidth=2.5, label="strut")
-        for p in defn.point_masses:
-            ax.plot(p.x * 1e3, p.y * 1e3, "k^", markersize=5)
-        ax.set_aspect("equal")
-        ax.set_title(f"mode {k + 1}: {res.natural_frequency_hz[k]:.4g} Hz\n{res.labels[k]}", fontsize=9)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        fig.colorbar(cs, ax=ax, shrink=0.7, label="phi (1/sqrt(kg))")
-    fig.suptitle(defn.name, fontsize=10)
-    fig.tight_layout()
+    from flapopt.plotting.modes import mode_shape_figure
+
+    fig = mode_shape_figure(res, strut=defn.strut_curve() if defn.strut is not None else None,
+                            point_masses=defn.point_masses, title=defn.name)
     try:
         fig.savefig(path, dpi=110)
     except OSError as exc:
