@@ -166,7 +166,7 @@ def test_the_same_optimum_on_every_evaluation_path():
         sols[mode] = (hp, hp.solve(hp.start(**start)))
     ref = sols["expanded"][1]
     assert ref.success
-    for mode, (hp, s) in sols.items():
+    for mode, (_, s) in sols.items():
         assert s.success and s.stable == ref.stable, mode
         assert s.objective == pytest.approx(ref.objective, rel=1e-8), mode
         assert s.floquet_max_abs == pytest.approx(ref.floquet_max_abs, rel=1e-8), mode
