@@ -46,6 +46,18 @@ def _toml(text: str | bytes, name: str = "stage.toml"):
     return build
 
 
+def _wing_file(text: str, name: str = "wing.toml"):
+    """A wing definition written into the inputs directory; returns its path."""
+    def make(d: Path) -> Path:
+        p = d / name
+        p.write_text(text)
+        return p
+    return make
+
+
+_SHIPPED_WING = (Path(__file__).resolve().parents[1] / "flapopt" / "data" / "wings" / "hawkmoth-ch5.toml").read_text()
+
+
 def _static(*argv: str):
     return lambda d: list(argv)
 
@@ -127,11 +139,27 @@ CASES = [
                  "--natural-frequency-hz", id="wb-natural-frequency-nan"),
     pytest.param(_static(*WB, "--preset", "hawkmoth-ch5", "--frequency-hz", "0.5"), "--natural-frequency-hz 84.6",
                  id="wb-preset-mode-vs-low-flapping-frequency"),
-    # --- wingbeat: a wing never borrows another insect's mode shape
-    pytest.param(_static(*WB, "--preset", "fruitfly", "--natural-frequency-hz", "200"), "--natural-frequency-hz",
-                 id="wb-fruitfly-has-no-modes"),
-    pytest.param(_static(*WB, "--preset", "bumblebee", "--natural-frequency-hz", "300"), "--natural-frequency-hz",
-                 id="wb-bumblebee-has-no-modes"),
+    # --- wingbeat: a preset's own FE modes (never another insect's) keep the Φ = f_n / f bounds
+    pytest.param(_static(*WB, "--preset", "fruitfly", "--natural-frequency-hz", "2"), "--natural-frequency-hz",
+                 id="wb-fruitfly-own-mode-ratio-low"),
+    pytest.param(_static(*WB, "--preset", "bumblebee", "--natural-frequency-hz", "1e6"), "--natural-frequency-hz",
+                 id="wb-bumblebee-own-mode-ratio-high"),
+    pytest.param(_static(*WB, "--preset", "hawkmoth-ch5", "--modes", "2"), "--modes",
+                 id="wb-modes-on-table-5-1-modal-data"),
+    pytest.param(_static(*WB, "--preset", "fruitfly", "--modes", "2"), "--modes", id="wb-modes-on-rigid-preset"),
+    pytest.param(_static(*WB, "--preset", "fruitfly", "--natural-frequency-hz", "600", "--modes", "0"), "--modes",
+                 id="wb-modes-0"),
+    pytest.param(_static(*WB, "--preset", "fruitfly", "--natural-frequency-hz", "600", "--modes", "13"), "--modes",
+                 id="wb-modes-13"),
+    # --- wingbeat --wing FILE
+    pytest.param(lambda d: [*WB, "--wing", str(d / "missing.toml")], "--wing", id="wb-wing-file-missing"),
+    pytest.param(lambda d: [*WB, "--wing", str(d)], "--wing", id="wb-wing-file-is-a-directory"),
+    pytest.param(lambda d: [*WB, "--wing", str(_wing_file("[wing]\nname = 'w'\n")(d))], "--wing",
+                 id="wb-wing-file-malformed"),
+    pytest.param(lambda d: [*WB, "--wing", str(_wing_file(_SHIPPED_WING)(d)), "--preset", "fruitfly"],
+                 "--wing and --preset", id="wb-wing-and-preset"),
+    pytest.param(lambda d: [*WB, "--wing", str(_wing_file(_SHIPPED_WING)(d)), "--natural-frequency-hz", "1e5"],
+                 "--natural-frequency-hz", id="wb-wing-natural-frequency-ratio"),
     # --- wingbeat: damping
     pytest.param(_static(*WB, "--preset", "hawkmoth-ch5", "--damping-ratio", "-0.01"), "--damping-ratio",
                  id="wb-damping-negative"),
@@ -273,7 +301,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(build, needle, dirs, ca
     assert _tree(root) == before  # no output file (nor directory) written
 
 
-SUBPROCESS = ["no-command", "wb-fruitfly-has-no-modes", "wb-natural-frequency-1e7", "modes-mesh-hundreds-of-GiB",
+SUBPROCESS = ["no-command", "wb-wing-file-malformed", "wb-natural-frequency-1e7", "modes-mesh-hundreds-of-GiB",
               "stage-config-latin1", "reproduce-out-under-file"]
 
 

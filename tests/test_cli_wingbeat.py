@@ -69,14 +69,67 @@ def test_natural_frequency_ratio_bounds_are_inclusive_and_solvable(ratio, capsys
     assert out["natural_frequency_hz"] == [pytest.approx(fn)]
 
 
-@pytest.mark.parametrize("preset", ["fruitfly", "bumblebee", "hawkmoth-ch4"])
-def test_a_wing_never_borrows_another_insects_mode_shape(preset, capsys):
-    """Regression: the fruit fly used to get the hawkmoth's Table 5.1 a_1 (P_RMS 79 W against 7.6 µW rigid)."""
-    assert main(["wingbeat", "--preset", preset, "--natural-frequency-hz", "200", "--n-times", "32"]) == 2
-    cap = capsys.readouterr()
-    assert cap.out == ""
-    line, = cap.err.strip().splitlines()
-    assert f"preset {preset!r} has no modal data" in line and "hawkmoth-ch5" in line
+def test_the_fruit_fly_gets_its_own_mode_shape(capsys):
+    """Regression: the fruit fly used to get the hawkmoth's Table 5.1 a_1 (P_RMS 79 W against 7.6 µW rigid).
+
+    Now ``--natural-frequency-hz`` on a preset without modal data uses the FE modes of the preset's own
+    definition file: the same numbers as an independent evaluation with those modes, and an RMS power of the
+    order of the rigid wing's (µW), never the hawkmoth's watts.
+    """
+    import math
+
+    from flapopt.analysis.wingbeat import evaluate_wingbeat
+    from flapopt.fem.wing_modes import wing_modes
+    from flapopt.model.kinematics import Kinematics
+    from flapopt.model.presets import preset, preset_definition
+
+    assert main(["wingbeat", "--preset", "fruitfly", "--natural-frequency-hz", "200", "--json", "--n-times", "200"]) \
+        == 0
+    out = json.loads(capsys.readouterr().out)
+    assert not out["rigid"] and out["natural_frequency_hz"] == [pytest.approx(200.0)]
+    assert 1e-6 < out["power_rms_W"] < 1e-4 and 0.2 < out["power_rms_W"] / out["power_rms_rigid_W"] < 5.0
+    # the mode shape is the fruit fly's: FE of flapopt/data/wings/fruitfly.toml, stiffness-scaled to 200 Hz
+    res = wing_modes(preset_definition("fruitfly"), n_modes=1)
+    modes = res.to_modal_data(natural_frequency=[2 * math.pi * 200.0])
+    ins = preset("fruitfly")
+    assert abs(modes.a[0, 1]) < 1e-2 * abs(preset("hawkmoth-ch5").wing.modes.a[0, 1])  # 2 mm vs 52 mm wings
+    kin = Kinematics.harmonic(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(45),
+                              pitch_phase=math.pi / 2, frequency=ins.frequency)
+    ref = evaluate_wingbeat(ins.wing.with_modes(modes), kin, ins.coefficients, body_mass=ins.body_mass,
+                            n_times=200).summary
+    assert out["power_rms_W"] == pytest.approx(ref["power_rms_W"], rel=1e-9)
+    assert out["floquet_max_abs"] == pytest.approx(ref["floquet_max_abs"], rel=1e-9)
+    # the problem it fixes: the hawkmoth's a_1 on the fruit fly's wing gives a power of another order
+    hawk = ins.wing.with_modes(preset("hawkmoth-ch5").wing.modes.with_natural_frequency(2 * math.pi * 200.0))
+    borrowed = evaluate_wingbeat(hawk, kin, ins.coefficients, body_mass=ins.body_mass, n_times=200).summary
+    assert borrowed["power_rms_W"] > 100 * out["power_rms_W"]
+
+
+@pytest.mark.parametrize("preset", ["bumblebee", "hawkmoth-ch4"])
+def test_every_preset_has_elastic_runs_with_its_own_modes(preset, capsys):
+    assert main(["wingbeat", "--preset", preset, "--natural-frequency-hz", "300", "--modes", "2", "--json",
+                 "--n-times", "64"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["natural_frequency_hz"][0] == pytest.approx(300.0) and len(out["natural_frequency_hz"]) == 2
+    assert out["natural_frequency_hz"][1] > 300.0
+
+
+def test_wing_file_runs_with_its_own_modes(capsys):
+    """``--wing FILE``: the file's flier and its own FE modes, the same as wing_insect + evaluate_wingbeat."""
+    from flapopt.analysis.wingbeat import evaluate_wingbeat
+    from flapopt.fem.wing_modes import wing_insect
+
+    path = "flapopt/data/wings/hawkmoth-ch5.toml"
+    assert main(["wingbeat", "--wing", path, "--natural-frequency-hz", "84.6", "--json", "--n-times", "200"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ins = wing_insect(path, natural_frequency_hz=84.6)
+    ref = evaluate_wingbeat(ins.wing, ins.kinematics, ins.coefficients, body_mass=ins.body_mass, n_times=200).summary
+    assert out["wing"] == "hawkmoth-ch5" and out["preset"] is None and out["wing_file"] == path
+    assert out["power_rms_W"] == pytest.approx(ref["power_rms_W"], rel=1e-12)
+    assert out["natural_frequency_hz"] == [pytest.approx(84.6)]
+    assert main(["wingbeat", "--wing", path, "--rigid", "--json", "--n-times", "200"]) == 0
+    rigid = json.loads(capsys.readouterr().out)
+    assert rigid["rigid"] and rigid["power_rms_W"] == pytest.approx(ref["power_rms_rigid_W"], rel=1e-12)
 
 
 def test_the_preset_damping_is_kept_unless_given(capsys):

@@ -1,4 +1,4 @@
-"""``flapopt wingbeat``: evaluate one wingbeat of a preset with harmonic kinematics.
+"""``flapopt wingbeat``: evaluate one wingbeat of a preset or a wing definition file with harmonic kinematics.
 
 Allowed input (anything else is refused with exit status 2 before any integration):
 
@@ -17,9 +17,14 @@ Allowed input (anything else is refused with exit status 2 before any integratio
 * ``--n-times`` in [16, 100000]: the seed samples 1000 points a wingbeat; 100 000 takes ≈ 2 s
   and ≈ 0.2 GB, 10⁶ already ≈ 1 GB.
 
-Elastic wings need the preset's own mode shape: only presets with modal data (``hawkmoth-ch5``,
-Table 5.1) accept ``--natural-frequency-hz``; a wing never borrows another insect's mode shape.
-A non-finite result is a runtime fault (exit status 1), never a NaN in the output.
+Elastic wings use their own mode shapes; a wing never borrows another insect's. ``hawkmoth-ch5``
+keeps its Table 5.1 modal data; every other preset given ``--natural-frequency-hz`` gets the FE
+modes of its own definition file (:func:`flapopt.fem.wing_modes.preset_modal_data`: its planform,
+membrane and mass, mode 1 put at the frequency by stiffness scaling, ω ∝ √E). ``--wing FILE``
+evaluates a wing definition (``docs/wings.md``): its flier, its aerodynamic coefficients and its
+own FE modes (``--rigid`` for the rigid wing; ``--natural-frequency-hz`` rescales its stiffness).
+``--modes`` sets how many FE modes (presets without modal data, ``--wing``). A non-finite result
+is a runtime fault (exit status 1), never a NaN in the output.
 """
 
 from __future__ import annotations
@@ -37,6 +42,9 @@ FREQUENCY_RATIO_RANGE = (0.01, 100.0)
 """Allowed natural frequency / flapping frequency Φ (see the module notes)."""
 DAMPING_RATIO_RANGE = (0.0, 1.0)
 N_TIMES_RANGE = (16, 100_000)
+MODES_RANGE = (1, 12)
+"""FE modes of a wing file or a preset without modal data (the design map's limit, 12)."""
+DEFAULT_PRESET = "hawkmoth-ch4"
 
 
 def register(sub) -> None:
@@ -44,8 +52,11 @@ def register(sub) -> None:
         "wingbeat", help="evaluate one wingbeat of a preset (forces, moments, power)",
         description="Evaluate one steady wingbeat with harmonic kinematics n = n0 sin(2 pi f t + phi) "
                     "(seed §4.2.1). Defaults are the seed's. Out-of-range values are refused (exit 2).")
-    p.add_argument("--preset", default="hawkmoth-ch4",
+    p.add_argument("--preset", default=None,
                    help="hawkmoth-ch4 (default), hawkmoth-ch5, bumblebee or fruitfly")
+    p.add_argument("--wing", metavar="FILE", default=None,
+                   help="a wing definition file (TOML, docs/wings.md) instead of a preset: its flier, "
+                        "coefficients and own FE modes")
     amp = f"in [-{MAX_AMPLITUDE_DEG:g}, {MAX_AMPLITUDE_DEG:g}] (seed Eq. 5.18)"
     p.add_argument("--roll-amplitude-deg", type=float, default=60.0, help=f"roll amplitude alpha_0, {amp}; default 60")
     p.add_argument("--pitch-amplitude-deg", type=float, default=45.0, help=f"pitch amplitude beta_0, {amp}; default 45")
@@ -62,12 +73,17 @@ def register(sub) -> None:
     rlo, rhi = FREQUENCY_RATIO_RANGE
     g.add_argument("--natural-frequency-hz", type=float, default=None,
                    help=f"first-mode natural frequency, {rlo:g} to {rhi:g} times f (the CVODES integrator's "
-                        "reach); makes the wing elastic; only presets with their own modal data (hawkmoth-ch5)")
-    g.add_argument("--rigid", action="store_true", help="rigid wing (the default except for hawkmoth-ch5)")
+                        "reach); makes the wing elastic with its own mode shapes (hawkmoth-ch5: Table 5.1; other "
+                        "presets and --wing: the FE modes of their definition, stiffness scaled)")
+    g.add_argument("--rigid", action="store_true",
+                   help="rigid wing (the default for presets except hawkmoth-ch5; --wing files are elastic)")
     zlo, zhi = DAMPING_RATIO_RANGE
     p.add_argument("--damping-ratio", type=float, default=None,
                    help=f"modal damping ratio zeta in [{zlo:g}, {zhi:g}] (default: the preset's, 0.01); "
                         "elastic wings only")
+    mlo, mhi = MODES_RANGE
+    p.add_argument("--modes", type=int, default=None,
+                   help=f"FE modes of an elastic --wing or preset without modal data, in [{mlo}, {mhi}]; default 1")
     p.add_argument("--no-added-mass", action="store_true", help="leave out the added-mass loads")
     nlo, nhi = N_TIMES_RANGE
     p.add_argument("--n-times", type=int, default=1000, help=f"samples per wingbeat, in [{nlo}, {nhi}]; default 1000")
@@ -91,6 +107,10 @@ def _validate(args: argparse.Namespace) -> None:
     if args.damping_ratio is not None:
         check_range("--damping-ratio", args.damping_ratio, *DAMPING_RATIO_RANGE)
     check_int_range("--n-times", args.n_times, *N_TIMES_RANGE)
+    if args.modes is not None:
+        check_int_range("--modes", args.modes, *MODES_RANGE)
+    if args.wing is not None and args.preset is not None:
+        raise InputError("--wing and --preset are exclusive: give a wing definition file or a preset")
 
 
 def _opt(name: str) -> str:
@@ -109,33 +129,73 @@ def _check_ratio(fn_hz: float, f_hz: float, whose: str) -> None:
 
 def _wing(args: argparse.Namespace, insect, f_hz: float):
     """The wing the options ask for; refuses modal options a preset cannot honour."""
-    from flapopt.model.presets import PRESETS
-
     wing = insect.wing
     if args.rigid:
         if args.damping_ratio is not None:
             raise InputError("--damping-ratio applies to an elastic wing; it cannot be used with --rigid")
+        if args.modes is not None:
+            raise InputError("--modes applies to an elastic wing; it cannot be used with --rigid")
         return wing.rigid()
-    if args.natural_frequency_hz is not None:
-        if wing.modes is None:
-            with_modes = [k for k, make in PRESETS.items() if make().wing.modes is not None]
-            raise InputError(
-                f"--natural-frequency-hz: preset {args.preset!r} has no modal data (mode shapes) of its own, "
-                f"and a wing never borrows another insect's; presets with modal data: {', '.join(with_modes)}")
+    if args.natural_frequency_hz is not None and args.wing is None:
         _check_ratio(args.natural_frequency_hz, f_hz, "")
+        if wing.modes is None:  # the preset's own FE modes (its definition file), never another insect's
+            from flapopt.fem.wing_modes import preset_modal_data
+
+            modes = preset_modal_data(args.preset, n_modes=args.modes or 1,
+                                      natural_frequency_hz=args.natural_frequency_hz,
+                                      damping_ratio=args.damping_ratio)
+            for fn in modes.natural_frequency_hz[1:]:
+                _check_ratio(float(fn), f_hz, f" (mode of preset {args.preset!r})")
+            return wing.with_modes(modes)
+        if args.modes is not None:
+            raise InputError(f"--modes: preset {args.preset!r} has its own modal data "
+                             f"({wing.modes.n_modes} mode(s), {wing.modes.source}); --modes is for FE modes")
         modes = wing.modes.with_natural_frequency(2 * math.pi * args.natural_frequency_hz)
         if args.damping_ratio is not None:
             modes = modes.with_damping_ratio(args.damping_ratio)
         return wing.with_modes(modes)
     if wing.modes is None:
         if args.damping_ratio is not None:
-            raise InputError(f"--damping-ratio applies to an elastic wing; preset {args.preset!r} is rigid")
+            raise InputError(f"--damping-ratio applies to an elastic wing; preset {args.preset!r} is rigid "
+                             "(give --natural-frequency-hz for its own FE modes)")
+        if args.modes is not None:
+            raise InputError(f"--modes applies to an elastic wing; preset {args.preset!r} is rigid "
+                             "(give --natural-frequency-hz for its own FE modes)")
         return wing
+    if args.modes is not None and args.wing is None:
+        raise InputError(f"--modes: preset {args.preset!r} has its own modal data "
+                         f"({wing.modes.n_modes} mode(s), {wing.modes.source}); --modes is for FE modes")
+    whose = f" (wing file {args.wing!r})" if args.wing is not None else f" (preset {args.preset!r})"
     for fn in wing.modes.natural_frequency_hz:
-        _check_ratio(float(fn), f_hz, f" (preset {args.preset!r})")
-    if args.damping_ratio is not None:
+        _check_ratio(float(fn), f_hz, whose)
+    if args.damping_ratio is not None and args.wing is None:
         wing = wing.with_modes(wing.modes.with_damping_ratio(args.damping_ratio))
     return wing
+
+
+def _wing_file_insect(args: argparse.Namespace):
+    """The Insect of ``--wing FILE``: its flier and its own FE modes (``wing_insect``)."""
+    from flapopt.errors import check_input_file
+    from flapopt.fem.wing_modes import wing_insect
+
+    path = check_input_file("--wing", args.wing)
+    if args.natural_frequency_hz is not None:
+        f = args.frequency_hz
+        if f is None:
+            from flapopt.model.wing_file import load_wing_definition
+
+            f = _load(path, load_wing_definition).flier.frequency
+        _check_ratio(args.natural_frequency_hz, f, "")
+    return _load(path, lambda p: wing_insect(p, rigid=args.rigid, n_modes=args.modes or 1,
+                                             natural_frequency_hz=args.natural_frequency_hz,
+                                             damping_ratio=args.damping_ratio))
+
+
+def _load(path, fn):
+    try:
+        return fn(path)
+    except InputError as exc:
+        raise InputError(f"--wing {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -144,9 +204,13 @@ def run(args: argparse.Namespace) -> int:
     from flapopt.model.kinematics import Kinematics
     from flapopt.model.presets import PRESETS, preset
 
-    if args.preset not in PRESETS:
-        raise InputError(f"--preset must be one of {', '.join(PRESETS)}; got {args.preset!r}")
-    insect = preset(args.preset)
+    if args.wing is not None:
+        insect = _wing_file_insect(args)
+    else:
+        args.preset = DEFAULT_PRESET if args.preset is None else args.preset
+        if args.preset not in PRESETS:
+            raise InputError(f"--preset must be one of {', '.join(PRESETS)}; got {args.preset!r}")
+        insect = preset(args.preset)
     f = args.frequency_hz if args.frequency_hz is not None else insect.frequency
     wing = _wing(args, insect, f)
     kin = Kinematics.harmonic(
@@ -163,6 +227,8 @@ def run(args: argparse.Namespace) -> int:
         last = [ln for ln in str(exc).splitlines() if ln.strip()][-1:] or [type(exc).__name__]
         raise ComputeError(f"time integration of the elastic wing failed: {last[0].strip()}") from exc
     summary = {"preset": args.preset, "frequency_hz": f, "rigid": wing.is_rigid, **wb.summary}
+    if args.wing is not None:
+        summary.update(wing_file=str(args.wing), wing=insect.name)
     check_finite_result("the wingbeat summary", summary)
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
