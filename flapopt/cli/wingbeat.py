@@ -84,6 +84,8 @@ def register(sub) -> None:
     mlo, mhi = MODES_RANGE
     p.add_argument("--modes", type=int, default=None,
                    help=f"FE modes of an elastic --wing or preset without modal data, in [{mlo}, {mhi}]; default 1")
+    p.add_argument("--mesh-size-mm", type=float, default=None,
+                   help="FE element size of those modes (mm); default min(span, max chord)/12")
     p.add_argument("--no-added-mass", action="store_true", help="leave out the added-mass loads")
     nlo, nhi = N_TIMES_RANGE
     p.add_argument("--n-times", type=int, default=1000, help=f"samples per wingbeat, in [{nlo}, {nhi}]; default 1000")
@@ -109,6 +111,8 @@ def _validate(args: argparse.Namespace) -> None:
     check_int_range("--n-times", args.n_times, *N_TIMES_RANGE)
     if args.modes is not None:
         check_int_range("--modes", args.modes, *MODES_RANGE)
+    if args.mesh_size_mm is not None and not (math.isfinite(args.mesh_size_mm) and args.mesh_size_mm > 0):
+        raise InputError(f"--mesh-size-mm must be a finite number > 0, got {args.mesh_size_mm!r}")
     if args.wing is not None and args.preset is not None:
         raise InputError("--wing and --preset are exclusive: give a wing definition file or a preset")
 
@@ -133,8 +137,8 @@ def _wing(args: argparse.Namespace, insect, f_hz: float):
     if args.rigid:
         if args.damping_ratio is not None:
             raise InputError("--damping-ratio applies to an elastic wing; it cannot be used with --rigid")
-        if args.modes is not None:
-            raise InputError("--modes applies to an elastic wing; it cannot be used with --rigid")
+        if args.modes is not None or args.mesh_size_mm is not None:
+            raise InputError("--modes / --mesh-size-mm apply to an elastic wing; they cannot be used with --rigid")
         return wing.rigid()
     if args.natural_frequency_hz is not None and args.wing is None:
         _check_ratio(args.natural_frequency_hz, f_hz, "")
@@ -143,13 +147,13 @@ def _wing(args: argparse.Namespace, insect, f_hz: float):
 
             modes = preset_modal_data(args.preset, n_modes=args.modes or 1,
                                       natural_frequency_hz=args.natural_frequency_hz,
-                                      damping_ratio=args.damping_ratio)
+                                      damping_ratio=args.damping_ratio, mesh_size=_mesh(args))
             for fn in modes.natural_frequency_hz[1:]:
                 _check_ratio(float(fn), f_hz, f" (mode of preset {args.preset!r})")
             return wing.with_modes(modes)
-        if args.modes is not None:
-            raise InputError(f"--modes: preset {args.preset!r} has its own modal data "
-                             f"({wing.modes.n_modes} mode(s), {wing.modes.source}); --modes is for FE modes")
+        if args.modes is not None or args.mesh_size_mm is not None:
+            raise InputError(f"--modes / --mesh-size-mm: preset {args.preset!r} has its own modal data "
+                             f"({wing.modes.n_modes} mode(s), {wing.modes.source}); they are for FE modes")
         modes = wing.modes.with_natural_frequency(2 * math.pi * args.natural_frequency_hz)
         if args.damping_ratio is not None:
             modes = modes.with_damping_ratio(args.damping_ratio)
@@ -158,12 +162,15 @@ def _wing(args: argparse.Namespace, insect, f_hz: float):
         if args.damping_ratio is not None:
             raise InputError(f"--damping-ratio applies to an elastic wing; preset {args.preset!r} is rigid "
                              "(give --natural-frequency-hz for its own FE modes)")
+        if args.mesh_size_mm is not None:
+            raise InputError(f"--mesh-size-mm applies to FE modes; preset {args.preset!r} is rigid "
+                             "(give --natural-frequency-hz for its own FE modes)")
         if args.modes is not None:
             raise InputError(f"--modes applies to an elastic wing; preset {args.preset!r} is rigid "
                              "(give --natural-frequency-hz for its own FE modes)")
         return wing
-    if args.modes is not None and args.wing is None:
-        raise InputError(f"--modes: preset {args.preset!r} has its own modal data "
+    if (args.modes is not None or args.mesh_size_mm is not None) and args.wing is None:
+        raise InputError(f"--modes / --mesh-size-mm: preset {args.preset!r} has its own modal data "
                          f"({wing.modes.n_modes} mode(s), {wing.modes.source}); --modes is for FE modes")
     whose = f" (wing file {args.wing!r})" if args.wing is not None else f" (preset {args.preset!r})"
     for fn in wing.modes.natural_frequency_hz:
@@ -188,7 +195,11 @@ def _wing_file_insect(args: argparse.Namespace):
         _check_ratio(args.natural_frequency_hz, f, "")
     return _load(path, lambda p: wing_insect(p, rigid=args.rigid, n_modes=args.modes or 1,
                                              natural_frequency_hz=args.natural_frequency_hz,
-                                             damping_ratio=args.damping_ratio))
+                                             damping_ratio=args.damping_ratio, mesh_size=_mesh(args)))
+
+
+def _mesh(args):
+    return None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
 
 
 def _load(path, fn):

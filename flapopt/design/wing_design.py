@@ -165,6 +165,10 @@ class WingDesignProblem:
         if not isinstance(definition, WingDefinition):
             raise InputError(f"definition must be a WingDefinition, got {type(definition).__name__}")
         check_choice("design", design, DESIGNS)
+        self._options = {"materials": materials, "design": design, "natural_frequency_bounds_hz":
+                         natural_frequency_bounds_hz, "spec": spec, "intervals": intervals, "degree": degree,
+                         "mesh_size": mesh_size, "map_options": map_options, "ipopt_options": ipopt_options,
+                         "kernels": kernels}
         self.spec = spec or DesignSpec()
         self.reference = definition
         self.flier = definition.flier
@@ -213,6 +217,16 @@ class WingDesignProblem:
         self.ocp = self._declare()
         self.nlp = self.ocp.transcribe(intervals, degree, grid_offset=REVERSAL_CLEARANCE,
                                        ipopt_options=ipopt_options, kernels=kernels)
+
+    def with_box(self, box: dict, **changes) -> WingDesignProblem:
+        """The same problem (wing, materials, spec, grid) on another design box (``design="structure"``);
+        ``changes`` replace constructor options (e.g. ``intervals``)."""
+        if self.design != "structure":
+            raise InputError("with_box is for design='structure'")
+        unknown = sorted(set(changes) - set(self._options))
+        if unknown:
+            raise InputError(f"with_box: unknown option(s) {', '.join(unknown)}")
+        return WingDesignProblem(self.reference, **{**self._options, **changes, "box": box})
 
     # -- scales of this wing (the NLP works with value / scale) ------------------------------------
     def _scales(self) -> None:
@@ -427,8 +441,9 @@ class WingDesignProblem:
     def recheck(self, sol: Solution, *, n_times: int = 1000) -> dict:
         """Rebuild the designed wing from its own definition and re-simulate it; record ``checks["as_built"]``.
 
-        Fresh FE (assembly and eigen-solve, no cache, the map's mesh) of :meth:`definition_at`, all
-        n modes, the definition's own mass properties, and CVODES (periodic steady state, ``n_times``
+        Fresh FE (assembly and eigen-solve, no cache, the map's mesh) of :meth:`definition_at` (design
+        "stiffness": of the definition, every ω_k × √κ), all n modes, the definition's own mass properties
+        and the fuselage plus two such wings, and CVODES (periodic steady state, ``n_times``
         samples; :func:`flapopt.analysis.wingbeat.evaluate_wingbeat`) on the optimal kinematics. Passes when
         |P_RMS/P_RMS,NLP − 1| ≤ ``power_rtol``, |lift/weight − 1| ≤ ``lift_atol`` and the time-domain
         peak of Σ|q_k| ε_k (FE strains) ≤ f_ε ε_limit (1 + ``strain_rtol``).
@@ -436,13 +451,15 @@ class WingDesignProblem:
         from flapopt.analysis.wingbeat import evaluate_wingbeat
 
         spec = self.spec
-        defn = self.definition_at(sol)
-        res = self.source.fresh_modes(defn)
+        values = self.design_of(sol)
+        defn = self.source.check_definition(values)
+        res = self.source.fresh_modes(values)
         zeta = float(sol.parameters["damping_ratio"])
         modes = None if res is None else res.to_modal_data(damping_ratio=zeta)
         wing = Wing(defn.planform, defn.mass_properties(), modes, defn.name)
-        wb = evaluate_wingbeat(wing, self.kinematics_of(sol), defn.flier.coefficients,
-                               body_mass=defn.flier.body_mass, n_times=n_times, added_mass=spec.added_mass)
+        body = float(sol.parameters["fuselage_mass"]) + 2.0 * defn.mass_properties().mass
+        wb = evaluate_wingbeat(wing, self.kinematics_of(sol), defn.flier.coefficients, body_mass=body,
+                               n_times=n_times, added_mass=spec.added_mass)
         s = wb.summary
         peak, deflection = {}, {}
         if res is not None:
@@ -506,7 +523,7 @@ def summarise(problem: WingDesignProblem, sol: Solution, *, n_times: int = 1000)
         "wing_mass_kg": mb["total"],
         "wing_mass_breakdown_kg": mb,
         "reference_wing_mass_kg": problem.reference.mass_properties().mass,
-        "total_mass_kg": defn.flier.body_mass,
+        "total_mass_kg": float(sol.parameters["fuselage_mass"]) + 2.0 * mb["total"],
         "fuselage_mass_kg": float(sol.parameters["fuselage_mass"]),
         "power_rms_W": s["power_rms_W"],
         "power_rms_rigid_W": s["power_rms_rigid_W"],

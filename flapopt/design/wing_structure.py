@@ -171,9 +171,13 @@ class MapSource:
         """The wing definition at design values (SI), materials kept by name."""
         return _definition_at(self.definition, values)
 
-    def fresh_modes(self, defn: WingDefinition) -> WingModes:
-        """FE modes of a definition from a fresh assembly (no cache), on the map's mesh."""
-        return wing_modes(defn, n_modes=self.n_modes, mesh_size=self.mesh_size, cache=False)
+    def check_definition(self, values: dict) -> WingDefinition:
+        """The definition whose planform and mass properties the re-check uses: the designed wing."""
+        return self.definition_at(values)
+
+    def fresh_modes(self, values: dict) -> WingModes:
+        """FE modes of the designed wing's definition from a fresh assembly (no cache), on the map's mesh."""
+        return wing_modes(self.definition_at(values), n_modes=self.n_modes, mesh_size=self.mesh_size, cache=False)
 
 
 class StiffnessSource:
@@ -229,8 +233,15 @@ class StiffnessSource:
                 shear_modulus=kappa * sm.shear_modulus, youngs_modulus_range=None), material_ref=None)
         return dataclasses.replace(d, membrane=mem, strut=st)
 
-    def fresh_modes(self, defn: WingDefinition) -> WingModes:
-        return wing_modes(defn, n_modes=self.n_modes, mesh_size=self.mesh_size, cache=False)
+    def check_definition(self, values: dict) -> WingDefinition:
+        """The definition (mass properties do not depend on the moduli)."""
+        return self.definition
+
+    def fresh_modes(self, values: dict) -> WingModes:
+        """Fresh FE modes of the definition (no cache) with every ω_k × √κ (exact: the FE is linear in E)."""
+        res = wing_modes(self.definition, n_modes=self.n_modes, mesh_size=self.mesh_size, cache=False)
+        return dataclasses.replace(res, natural_frequency=res.natural_frequency * math.sqrt(
+            self.stiffness_factor(values)))
 
 
 class RigidSource:
@@ -252,7 +263,10 @@ class RigidSource:
     def definition_at(self, values: dict) -> WingDefinition:
         return self.definition
 
-    def fresh_modes(self, defn: WingDefinition):
+    def check_definition(self, values: dict) -> WingDefinition:
+        return self.definition
+
+    def fresh_modes(self, values: dict):
         return None
 
 

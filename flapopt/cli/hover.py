@@ -1,0 +1,191 @@
+"""``flapopt hover --wing FILE``: the hover optimisation of the seed's Table 5.2 for any wing definition.
+
+    flapopt hover --wing my-wing.toml [--json] [--starts 20] [--modes 1] [--as-built] [--out DIR] [--figures]
+
+The seed's problem (Eq. 5.16–5.19, :mod:`flapopt.design.hover`) for the wing and flier of a definition
+file (``docs/wings.md``): harmonic kinematics and ω₁ for minimum RMS power at lift = weight, the wing's own
+FE mode shapes (``--modes``), every mode's frequency scaled with ω₁ (ω ∝ √E). ``--as-built`` holds the
+frequencies at the file's own FE values (its materials as given) and optimises the kinematics only. The
+library calls are those of ``problems/hover_power.py`` (:func:`flapopt.design.hover_search.global_search`,
+:func:`flapopt.design.hover.summarise`, the rigid-wing optimum for comparison) and the JSON summary has
+its keys. Writes ``summary.json`` and ``solution.json`` into ``--out`` (default
+``results/hover/<wing name>``), and with ``--figures`` the trajectories and Fig. 5.4–5.6.
+
+ω₁ bounds default to f/25 … 20 f (f the flier's flapping frequency): 1 … 500 Hz for the hawkmoth's 25 Hz,
+the seed's Eq. 5.19 with its 0 Hz replaced as in :class:`~flapopt.design.hover.HoverSpec`. Bad files and
+options exit with status 2 and one line, before any solve; no file is written then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pathlib
+import statistics
+
+import numpy as np
+
+from flapopt.errors import ComputeError, InputError, check_finite_result, check_input_file, check_int_range
+
+STARTS_RANGE = (1, 1000)
+INTERVALS_RANGE = (2, 2000)
+DEGREE_RANGE = (1, 9)
+MODES_RANGE = (1, 12)
+OBJECTIVES = ("rms", "mean_positive", "peak")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("hover", help="hover at minimum power (seed Table 5.2) for a wing definition file",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("--wing", metavar="FILE", required=True, help="wing definition (TOML, docs/wings.md)")
+    p.add_argument("--starts", type=int, default=20, help="omega_1-free solves of the global search (1..1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts (>= 0)")
+    p.add_argument("--intervals", type=int, default=40, help="collocation intervals (2..2000)")
+    p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
+    p.add_argument("--objective", default="rms", choices=OBJECTIVES)
+    p.add_argument("--modes", type=int, default=1, help="FE modes of the wing in the dynamics (1..12); default 1")
+    p.add_argument("--mesh-size-mm", type=float, default=None,
+                   help="FE element size (mm); default min(span, max chord)/12")
+    p.add_argument("--as-built", action="store_true",
+                   help="hold the natural frequencies at the file's own FE values; optimise the kinematics only")
+    p.add_argument("--natural-frequency-bounds-hz", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                   help="bounds of omega_1/2pi (default f/25 and 20 f)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes of the global search (1..64)")
+    p.add_argument("--out", default=None, help="output directory (default results/hover/<wing name>)")
+    p.add_argument("--figures", action="store_true", help="also write trajectories.csv and Fig. 5.4-5.6")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(handler=run)
+
+
+def _validate(args: argparse.Namespace) -> None:
+    check_int_range("--starts", args.starts, *STARTS_RANGE)
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
+    check_int_range("--intervals", args.intervals, *INTERVALS_RANGE)
+    check_int_range("--degree", args.degree, *DEGREE_RANGE)
+    check_int_range("--modes", args.modes, *MODES_RANGE)
+    check_int_range("--workers", args.workers, 1, 64)
+    if args.mesh_size_mm is not None and not (math.isfinite(args.mesh_size_mm) and args.mesh_size_mm > 0):
+        raise InputError(f"--mesh-size-mm must be a finite number > 0, got {args.mesh_size_mm!r}")
+    b = args.natural_frequency_bounds_hz
+    if b is not None:
+        if args.as_built:
+            raise InputError("--natural-frequency-bounds-hz bounds an optimised omega_1; --as-built holds it")
+        if not (all(math.isfinite(v) for v in b) and 0 < b[0] < b[1] < 1e5):
+            raise InputError(f"--natural-frequency-bounds-hz must satisfy 0 < LO < HI < 1e5, got {b}")
+
+
+def _load(path: str):
+    from flapopt.model.wing_file import load_wing_definition
+
+    p = check_input_file("--wing", path)
+    try:
+        return load_wing_definition(p)
+    except InputError as exc:
+        raise InputError(f"--wing {exc}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    _validate(args)
+    defn = _load(args.wing)
+    f = defn.flier.frequency
+    lo, hi = args.natural_frequency_bounds_hz or (f / 25.0, 20.0 * f)
+    from flapopt.errors import check_output_dir
+
+    out = check_output_dir("--out", pathlib.Path(args.out or f"results/hover/{defn.name}"))
+    from flapopt.design.hover import HoverProblem, HoverSpec, summarise
+    from flapopt.design.hover_search import global_search
+    from flapopt.fem.wing_modes import wing_insect
+
+    h = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
+    try:
+        insect = wing_insect(defn, n_modes=args.modes, mesh_size=h)
+    except InputError as exc:
+        raise InputError(f"--modes / --mesh-size-mm: {exc}") from None
+    spec = HoverSpec(objective=args.objective, optimise_natural_frequency=not args.as_built,
+                     natural_frequency_bounds_hz=(lo, hi))
+    elastic = HoverProblem(insect, spec, intervals=args.intervals, degree=args.degree,
+                           ipopt_options={"ipopt.max_iter": 150})
+    search = global_search(elastic, starts=args.starts, seed=args.seed, workers=args.workers,
+                           grid_hz=np.geomspace(min(hi, 20.0 * f), max(lo, 0.8 * f), 12))
+    best = search.best
+    extra = []
+    if args.as_built:  # no ω₁ continuation to follow: add the seed's start kinematics to the random ones
+        for pitch in (45.0, 60.0):
+            s = elastic.solve(elastic.start(pitch_amplitude=math.radians(pitch)))
+            extra.append(s)
+            if s.converged and s.stable and (best is None or s.objective < best.objective):
+                best = s
+    if best is None:
+        raise ComputeError(f"no stable hover optimum found for {defn.name!r} in {search.starts} starts "
+                           "(try more --starts or other --natural-frequency-bounds-hz)")
+    summary = summarise(elastic, best)
+    rigid = HoverProblem(insect, HoverSpec(elastic=False, objective=args.objective), intervals=args.intervals,
+                         degree=args.degree)
+    rig = rigid.solve({k: best.variables[k] for k in rigid.variable_names})
+    rig_summary = summarise(rigid, rig)
+    solves = [x for x in search.candidates if x["success"]]
+    summary.update({
+        "wing": defn.name,
+        "wing_file": str(args.wing),
+        "as_built": bool(args.as_built),
+        "n_modes": insect.wing.modes.n_modes,
+        "natural_frequencies_hz": (elastic.wing_at(best).modes.natural_frequency_hz).tolist(),
+        "wing_mass_kg": insect.wing.mass.mass,
+        "body_mass_kg": insect.body_mass,
+        "natural_frequency_bounds_hz": [lo, hi],
+        "starts": search.starts,
+        "starts_converged": search.starts_converged,
+        "starts_at_best": search.starts_at_best,
+        "extra_starts": len(extra),
+        "distinct_optima": [{k: v for k, v in o.items() if k != "parameters"}
+                            | {"natural_frequency_hz": o["parameters"].get("natural_frequency", 0) / 2 / math.pi}
+                            for o in search.optima],
+        "solve_time_median_s": statistics.median(x["solve_s"] for x in solves) if solves else None,
+        "iterations_median": statistics.median(x["iterations"] for x in solves) if solves else None,
+        "build_time_s": elastic.nlp.build_time,
+        "search_wall_time_s": search.wall_time_s,
+        "rigid_optimum": {k: rig_summary[k] for k in ("status", "success", "power_rms_W", "roll_amplitude_deg",
+                                                      "pitch_amplitude_deg", "pitch_phase_rad", "lift_to_weight",
+                                                      "peak_power_per_mass_W_per_kg", "active_bounds")},
+        "compliance_ratio_vs_rigid_optimum": rig_summary["power_rms_W"] / summary["power_rms_W"],
+        "intervals": args.intervals, "degree": args.degree, "objective_kind": args.objective,
+    })
+    if args.figures:
+        summary["figures"] = _figures(out, elastic, best, summary, args.as_built)
+    check_finite_result("the hover summary", {k: v for k, v in summary.items() if k in (
+        "power_rms_W", "power_rms_rigid_W", "compliance_ratio", "lift_to_weight")})
+    text = json.dumps(summary, indent=2, default=float)
+    (out / "summary.json").write_text(text)
+    (out / "solution.json").write_text(best.to_json())
+    if args.json:
+        print(text)
+    else:
+        keys = ("status", "success", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
+                "deviation_amplitude_deg", "natural_frequency_hz", "power_rms_W", "power_rms_rigid_W",
+                "compliance_ratio", "peak_power_per_mass_W_per_kg", "lift_to_weight", "floquet_max_abs",
+                "active_bounds", "compliance_ratio_vs_rigid_optimum", "starts", "starts_at_best")
+        for k in keys:
+            print(f"{k:34s} {summary[k]}")
+        print(f"wrote {out}/summary.json")
+    return 0
+
+
+def _figures(out: pathlib.Path, problem, best, summary: dict, as_built: bool) -> list[str]:
+    from flapopt.design.hover_sweeps import sweep_natural_frequency
+    from flapopt.plotting.hover import optimum_wingbeat, plot_power, plot_sweep, write_trajectories
+
+    el, rg = optimum_wingbeat(problem, best)
+    write_trajectories(out / "trajectories.csv", el, rg)
+    figs = plot_power(out, el, rg, best.parameters["frequency_hz"])
+    if not as_built:
+        lo, hi = problem.spec.natural_frequency_bounds_hz
+        f = best.parameters["frequency_hz"]
+        grid = np.geomspace(max(lo, 1.2 * f), min(hi, 20 * f), 40)
+        fixed = sweep_natural_frequency(problem, best, grid, reoptimise=False)
+        reopt = sweep_natural_frequency(problem, best, grid, reoptimise=True)
+        figs.append(plot_sweep(out, fixed, reopt, summary["natural_frequency_hz"]))
+        (out / "sweep.json").write_text(json.dumps({"fixed_kinematics": fixed, "reoptimised": reopt}, indent=1,
+                                                   default=float))
+    return figs

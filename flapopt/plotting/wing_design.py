@@ -1,0 +1,87 @@
+"""Figures of the wing co-design and the scale study (matplotlib, Agg). Each function writes one PNG."""
+
+from __future__ import annotations
+
+import math
+import pathlib
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: pathlib.Path) -> str:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return str(path)
+
+
+def plot_mass_curves(out: pathlib.Path, curves: dict, *, references: dict | None = None) -> str:
+    """P_RMS against wing mass, one curve per material (membrane thickness fixed along the box, the rest
+    re-optimised; stable points filled, unstable open), with the reference optima as horizontal lines.
+
+    Parameters
+    ----------
+    curves : dict
+        material -> rows of :func:`flapopt.design.wing_design_search.mass_curve`.
+    references : dict, optional
+        label -> P_RMS (W), e.g. the rigid and the abstract-ω₁ optima of the reference wing.
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for i, (mat, rows) in enumerate(curves.items()):
+        ok = [r for r in rows if r.get("power_rms_W") is not None]
+        m = [1e6 * r["wing_mass_kg"] for r in ok]
+        p = [r["power_rms_W"] for r in ok]
+        ax.plot(m, p, "-", color=f"C{i}", lw=1, label=mat)
+        ax.plot([x for x, r in zip(m, ok, strict=True) if r["stable"]],
+                [y for y, r in zip(p, ok, strict=True) if r["stable"]], "o", color=f"C{i}", ms=4)
+        ax.plot([x for x, r in zip(m, ok, strict=True) if not r["stable"]],
+                [y for y, r in zip(p, ok, strict=True) if not r["stable"]], "o", mfc="none", color=f"C{i}", ms=4)
+    for j, (label, p) in enumerate((references or {}).items()):
+        ax.axhline(p, color="k", lw=0.8, ls=("--", ":", "-.")[j % 3], label=label)
+    ax.set(xlabel="wing mass (mg)", ylabel="P_RMS, one wing (W)",
+           title="co-design: P_RMS vs wing mass (filled: stable, open: unstable)")
+    ax.legend(fontsize=7)
+    return _save(fig, out / "power_vs_wing_mass.png")
+
+
+def plot_strain_front(out: pathlib.Path, rows: list[dict], material: str) -> str:
+    """The ε-constraint Pareto front: P_RMS against strain margin (1 − peak/limit)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    ok = [r for r in rows if r.get("power_rms_W") is not None]
+    ax.plot([r["strain_margin"] for r in ok], [r["power_rms_W"] for r in ok], "o-")
+    for r in ok:
+        if not r["success"]:
+            ax.plot(r["strain_margin"], r["power_rms_W"], "rx", ms=8)
+    ax.set(xlabel="strain margin 1 − peak/limit (worse of membrane, strut)", ylabel="P_RMS, one wing (W)",
+           title=f"Pareto front, {material} (x: not a success)")
+    return _save(fig, out / "pareto_power_vs_strain_margin.png")
+
+
+def plot_scale_study(out: pathlib.Path, rows: list[dict]) -> str:
+    """The scale study: saving against the rigid optimum and ω/ω₁, per insect, abstract and buildable."""
+    plt = _plt()
+    fig, ax = plt.subplots(1, 2, figsize=(9.6, 3.8))
+    names = [r["insect"] for r in rows]
+    x = list(range(len(rows)))
+    for k, (key, label) in enumerate((("abstract", "own FE modes, ω₁ free"), ("buildable", "cuticle + vein"))):
+        s = [100 * r[key]["saving"] if r[key].get("saving") is not None else math.nan for r in rows]
+        ratio = [r[key].get("frequency_ratio", math.nan) for r in rows]
+        ax[0].bar([i + 0.38 * (k - 0.5) for i in x], s, width=0.36, label=label)
+        ax[1].plot(x, ratio, "o-", label=label)
+    ax[0].axhline(0.0, color="k", lw=0.6)
+    ax[0].set(xticks=x, xticklabels=names, ylabel="power saving vs rigid optimum (%)",
+              title="elastic benefit by size")
+    ax[1].axhline(0.3, color="k", lw=0.6, ls="--", label="seed: ω/ω₁ ≤ 0.3")
+    ax[1].set(xticks=x, xticklabels=names, ylabel="ω/ω₁ at the optimum", title="frequency ratio")
+    for a in ax:
+        a.legend(fontsize=7)
+    return _save(fig, out / "scale_study.png")

@@ -1,0 +1,291 @@
+"""Co-design of the wing structure and the hover kinematics: which buildable wing hovers on least power.
+
+    python problems/wing_design.py [--wing FILE] [--materials mylar+cfrp,...] [--levels 3] [--json] [--out DIR]
+
+For the wing and flier of a definition file (default: the seed's Table 5.1 hawkmoth,
+flapopt/data/wings/hawkmoth-ch5.toml) and every membrane/strut pair of the shipped materials table
+(flapopt.design.wing_structure.MATERIAL_PAIRS), minimise P_RMS over the harmonic kinematics and the
+membrane thickness and strut diameter (design map of the FE, two modes), with lift = weight including
+the wings' own mass, the membrane and strut strain limits, a small-deflection bound and manufacturing
+minima (flapopt.design.wing_design). Every design is re-built from its own definition (fresh FE) and
+re-simulated in the time domain. The references are the rigid wing and the seed's abstract ω₁ knob
+(the wing's own FE modes, every modulus scaled), optimised with the same constraints.
+
+Writes results/wing_design/: summary.json (the best design, the per-material ranking, the references,
+the trade curves), designed_wing.toml (the best wing as a definition file: `flapopt wing show` and
+`flapopt hover --wing` take it), one designed_<material>.toml per material, and the figures (P_RMS vs
+wing mass per material, the Pareto front of power vs strain margin, the designed wing's mode shapes).
+
+For batches (flapopt batch) the module exposes ``build_problem(**settings)``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+
+from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
+from flapopt.design.wing_design import DEFLECTION_LIMIT, DesignSpec, WingDesignProblem
+from flapopt.design.wing_design_search import (
+    START_KINEMATICS,
+    frequencies_hz,
+    mass_curve,
+    rank_materials,
+    search,
+    strain_front,
+)
+from flapopt.design.wing_structure import MATERIAL_PAIRS
+from flapopt.errors import InputError
+from flapopt.ocp import Solution, sweep
+
+KINEMATICS = START_KINEMATICS
+"""Start kinematics of every search (flapopt.design.wing_design_search.START_KINEMATICS)."""
+
+
+def parse_args(argv=None):
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--wing", default=None, help="wing definition (TOML); default the Table 5.1 hawkmoth")
+    p.add_argument("--materials", default=",".join(MATERIAL_PAIRS),
+                   help=f"comma-separated material pairs among {', '.join(MATERIAL_PAIRS)} (default all)")
+    p.add_argument("--levels", type=int, default=4, help="design starts per variable (1..12); default 4")
+    p.add_argument("--intervals", type=int, default=40,
+                   help=f"collocation intervals of the result (2..{MAX_INTERVALS})")
+    p.add_argument("--search-intervals", type=int, default=20, help="collocation intervals of the search starts")
+    p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
+    p.add_argument("--modes", type=int, default=2, help="wing modes in the dynamics (1..6); default 2")
+    p.add_argument("--mesh-size-mm", type=float, default=3.0, help="FE element size of map and re-check (mm)")
+    p.add_argument("--strain-limit-factor", type=float, default=1.0, help="fraction of each strain limit (0, 1]")
+    p.add_argument("--deflection-limit", type=float, default=DEFLECTION_LIMIT,
+                   help=f"mass-weighted RMS deflection / span (default {DEFLECTION_LIMIT:g})")
+    p.add_argument("--workers", type=int, default=1, help="worker processes of the searches (1..64)")
+    p.add_argument("--out", default="results/wing_design", help="output directory")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures and the trade curves")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    a = p.parse_args(argv)
+    if not 1 <= a.levels <= 12:
+        p.error(f"--levels must be an integer in 1..12, got {a.levels}")
+    check_intervals(p, a.intervals, a.degree)
+    check_intervals(p, a.search_intervals, a.degree)
+    if not 1 <= a.modes <= 6:
+        p.error(f"--modes must be an integer in 1..6, got {a.modes}")
+    if not 1 <= a.workers <= 64:
+        p.error(f"--workers must be an integer in 1..64, got {a.workers}")
+    if not (math.isfinite(a.mesh_size_mm) and a.mesh_size_mm > 0):
+        p.error(f"--mesh-size-mm must be a finite number > 0, got {a.mesh_size_mm}")
+    pairs = [m.strip() for m in a.materials.split(",") if m.strip()]
+    bad = [m for m in pairs if m not in MATERIAL_PAIRS]
+    if bad or not pairs:
+        p.error(f"--materials must name pairs among {', '.join(MATERIAL_PAIRS)}; got {', '.join(bad) or 'nothing'}")
+    a.pairs = pairs
+    return a
+
+
+def _definition(path):
+    from flapopt.errors import check_input_file
+    from flapopt.model.presets import preset_definition
+    from flapopt.model.wing_file import load_wing_definition
+
+    if path is None:
+        return preset_definition("hawkmoth-ch5")
+    try:
+        return load_wing_definition(check_input_file("--wing", path))
+    except InputError as exc:
+        raise InputError(f"--wing {exc}") from None
+
+
+def _row(res) -> dict:
+    s = res.summary
+    row = {"material": res.material, "success": res.success, "refinements": res.refinements,
+           "starts": len(res.candidates), "starts_stable": sum(c["stable"] for c in res.candidates),
+           "wall_time_s": res.wall_time_s}
+    if s is not None:
+        row.update({k: s[k] for k in ("design", "natural_frequencies_hz", "mode_labels", "frequency_ratio",
+                                      "wing_mass_kg", "total_mass_kg", "power_rms_W", "power_rms_rigid_W",
+                                      "compliance_ratio", "peak_strain", "strain_limit", "deflection_rms_m",
+                                      "deflection_peak_m", "lift_to_weight", "floquet_max_abs", "status", "success",
+                                      "active_bounds", "reasons")})
+        row["intervals"] = res.problem.nlp.N
+        row["map_degrees"] = list(res.problem.source.map.degrees)
+    else:
+        row["reasons"] = ["no start converged to a stable periodic optimum"]
+    return row
+
+
+def _reference(defn, design, spec, args):
+    pb = WingDesignProblem(defn, design=design, spec=spec, intervals=args.intervals, degree=args.degree,
+                           mesh_size=args.mesh_size_mm * 1e-3)
+    return search(pb, levels=args.levels if design == "stiffness" else 1, kinematics=KINEMATICS,
+                  workers=args.workers, parameters={"strain_limit_factor": args.strain_limit_factor,
+                                                    "deflection_limit": args.deflection_limit})
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    defn = _definition(args.wing)
+    spec = DesignSpec(n_modes=args.modes, strain_limit_factor=args.strain_limit_factor,
+                      deflection_limit=args.deflection_limit)  # InputError names the field
+    out = output_directory(args.out)
+
+    # 1. the references: the rigid wing and the abstract ω₁ knob (own FE modes, every modulus scaled)
+    rigid = _reference(defn, "rigid", spec, args)
+    abstract = _reference(defn, "stiffness", spec, args)
+    refs = {}
+    for name, r in (("rigid_optimum", rigid), ("abstract_optimum", abstract)):
+        refs[name] = None if r.summary is None else {k: r.summary[k] for k in (
+            "power_rms_W", "power_rms_rigid_W", "compliance_ratio", "natural_frequencies_hz", "frequency_ratio",
+            "wing_mass_kg", "deflection_rms_m", "success", "status", "active_bounds", "lift_to_weight")}
+    p_rigid = refs["rigid_optimum"]["power_rms_W"] if refs["rigid_optimum"] else math.nan
+    p_abs = refs["abstract_optimum"]["power_rms_W"] if refs["abstract_optimum"] else math.nan
+
+    # 2. every material pair: search, refine, re-check; ranked
+    ranking = rank_materials(defn, args.pairs, problem_options={
+        "spec": spec, "intervals": args.search_intervals, "degree": args.degree, "mesh_size": args.mesh_size_mm * 1e-3},
+        levels=args.levels, kinematics=KINEMATICS, workers=args.workers, refine_intervals=args.intervals,
+        parameters={"strain_limit_factor": args.strain_limit_factor, "deflection_limit": args.deflection_limit})
+    rows = []
+    for res in ranking:
+        row = _row(res)
+        if res.summary is not None:
+            row["saving_vs_rigid_optimum"] = 1.0 - res.summary["power_rms_W"] / p_rigid
+            row["saving_survives_fraction"] = (p_rigid - res.summary["power_rms_W"]) / (p_rigid - p_abs)
+            path = out / f"designed_{res.material.replace('+', '_')}.toml"
+            _write(res.problem, res.best, path)
+            row["definition_file"] = str(path)
+        rows.append(row)
+    best = next((r for r in ranking if r.success), None)
+    if best is None:
+        summary = {"status": "no successful design", "ranking": rows, "references": refs}
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+        print(json.dumps(summary, indent=2, default=float) if args.json else "no successful design")
+        return 1
+    summary = dict(best.summary)
+    summary.update({
+        "definition_file": str(_write(best.problem, best.best, out / "designed_wing.toml")),
+        "wing": defn.name,
+        "reference_wing_mass_kg": defn.mass_properties().mass,
+        "references": refs,
+        "saving_vs_rigid_optimum": 1.0 - best.summary["power_rms_W"] / p_rigid,
+        "saving_vs_rigid_optimum_abstract": 1.0 - p_abs / p_rigid,
+        "saving_survives_fraction": (p_rigid - best.summary["power_rms_W"]) / (p_rigid - p_abs),
+        "ranking": rows,
+        "intervals": args.intervals, "search_intervals": args.search_intervals, "degree": args.degree,
+        "levels": args.levels, "strain_limit_factor": args.strain_limit_factor,
+        "deflection_limit": args.deflection_limit,
+    })
+
+    # 3. trade curves and figures
+    if not args.no_plots:
+        from flapopt.cli.wing import plot_modes
+        from flapopt.plotting.wing_design import plot_mass_curves, plot_strain_front
+
+        front = strain_front(best.problem, best.best)
+        curves = {r.material: mass_curve(r.coarse_problem, r.coarse) for r in ranking if r.coarse is not None}
+        summary["strain_front"] = front
+        summary["mass_curves"] = curves
+        summary["deflection_sensitivity"] = _deflection_sensitivity(best.problem, best.best)
+        rmodes = best.problem.source.fresh_modes(best.problem.design_of(best.best))
+        figs = [plot_mass_curves(out, curves, references={"rigid optimum (reference wing)": p_rigid,
+                                                          "abstract ω₁ optimum (reference wing)": p_abs}),
+                plot_strain_front(out, front, best.material)]
+        plot_modes(best.problem.definition_at(best.best), rmodes, str(out / "designed_wing_modes.png"))
+        figs.append(str(out / "designed_wing_modes.png"))
+        summary["figures"] = figs
+    text = json.dumps(summary, indent=2, default=_plain)
+    (out / "summary.json").write_text(text)
+    (out / "solution.json").write_text(best.best.to_json())
+    if args.json:
+        print(text)
+    else:
+        print(f"{'material':18s} {'success':7s} {'t (um)':>8s} {'d (mm)':>7s} {'f1, f2 (Hz)':>14s} {'m_w (mg)':>9s} "
+              f"{'P_RMS (W)':>10s} {'Lambda':>7s} {'saving':>7s}")
+        for r in rows:
+            if "design" not in r:
+                print(f"{r['material']:18s} {'False':7s} {'; '.join(r['reasons'])}")
+                continue
+            d = r["design"]
+            f12 = ", ".join(f"{x:.1f}" for x in r["natural_frequencies_hz"][:2])
+            print(f"{r['material']:18s} {r['success']!s:7s} {d.get('membrane_thickness_um', math.nan):8.2f} "
+                  f"{d.get('strut_diameter_um', math.nan) / 1e3:7.3f} {f12:>14s} {r['wing_mass_kg'] * 1e6:9.2f} "
+                  f"{r['power_rms_W']:10.5f} {r['compliance_ratio']:7.3f} {100 * r['saving_vs_rigid_optimum']:6.1f}%")
+        print(f"rigid optimum {p_rigid:.5f} W, abstract-omega_1 optimum {p_abs:.5f} W")
+        print(f"wrote {out}/summary.json and {summary['definition_file']}")
+    return 0
+
+
+def _deflection_sensitivity(problem: WingDesignProblem, sol: Solution) -> list[dict]:
+    """P_RMS of the best material as the deflection bound is lifted (warm-started continuation)."""
+    base = float(sol.parameters["deflection_limit"])
+    vals = [base * f for f in (1.0, 1.5, 2.0, 3.0, 5.0)]
+    sols = sweep(problem.nlp, "deflection_limit", vals, start=sol, parameters=dict(sol.parameters),
+                 ok=lambda r: r.converged)
+    return [{"deflection_limit": s.sweep_value, "converged": s.converged, "stable": bool(s.converged and s.stable),
+             "power_rms_W": problem.power_rms_nlp(s) if s.converged else None,
+             "design": problem.design_of(s) if s.converged else None,
+             "natural_frequencies_hz": frequencies_hz(s) if s.converged else None} for s in sols]
+
+
+def _write(problem, sol, path):
+    from flapopt.model.wing_file import write_wing_definition
+
+    return write_wing_definition(problem.definition_at(sol), path)
+
+
+def _plain(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    return float(o)
+
+
+# -- batch interface (flapopt batch): build once per worker, solve many ------------------------------
+
+
+class _BatchWingDesign:
+    """The co-design in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``."""
+
+    parameters = {"strain_limit_factor": 1.0, "deflection_limit": DEFLECTION_LIMIT, "damping_ratio": 0.01}
+    parameter_info = {
+        "strain_limit_factor": {"type": "number", "ge": 1e-4, "le": 1.0, "doc": "fraction of each strain limit"},
+        "deflection_limit": {"type": "number", "ge": 1e-3, "le": 10.0,
+                             "doc": "mass-weighted RMS deflection / span"},
+        "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
+    }
+    default_time_limit_s = 300.0  # a cold co-design solve takes ~1 s at N = 20; 400 iterations a few s at N = 40
+
+    def __init__(self, materials: str = "mylar+cfrp", wing: str | None = None, intervals: int = 40, degree: int = 3,
+                 modes: int = 2, mesh_size_mm: float = 3.0):
+        if materials not in MATERIAL_PAIRS:
+            raise ValueError(f"materials must be one of {', '.join(MATERIAL_PAIRS)}, got {materials!r}")
+        self.problem = WingDesignProblem(_definition(wing), materials, spec=DesignSpec(n_modes=modes),
+                                         intervals=intervals, degree=degree, mesh_size=mesh_size_mm * 1e-3)
+
+    def solve(self, params: dict, *, start: int = 0, seed: int = 0, max_iter=None, warm_start=None):
+        unknown = set(params) - set(self.parameters)
+        if unknown:
+            raise ValueError(f"unknown co-design parameter(s): {sorted(unknown)}; allowed: {sorted(self.parameters)}")
+        pb = self.problem
+        pars = pb.parameters(**{k: params.get(k) for k in self.parameters})
+        warm = warm_start if isinstance(warm_start, Solution) and warm_start.nlp is pb.nlp else None
+        w0 = None
+        if warm is None:
+            rng = np.random.default_rng([seed, start])
+            design = {v.name: float(v.lower * (v.upper / v.lower) ** rng.uniform(0.1, 0.9))
+                      for v in pb.source.variables}
+            w0 = pb.start(design=design, roll_amplitude=math.radians(rng.uniform(50, 70)),
+                          pitch_amplitude=math.radians(rng.uniform(45, 70)), pitch_phase=rng.uniform(1.4, 1.8),
+                          parameters=pars)
+        return pb.solve(w0, parameters=pars, warm=warm, max_iter=max_iter)
+
+
+def build_problem(**settings):
+    """Factory for ``flapopt batch``: settings ``materials``, ``wing``, ``intervals``, ``degree``, ``modes``,
+    ``mesh_size_mm``."""
+    return _BatchWingDesign(**settings)
+
+
+if __name__ == "__main__":
+    sys.exit(run(main))
