@@ -102,3 +102,130 @@ def test_a_flier_lighter_than_its_wings_is_refused(hawkmoth):
 def test_bad_spec_fields_are_refused(field, value):
     with pytest.raises(InputError, match=field):
         DesignSpec(**{field: value})
+
+
+# ---------------------------------------------------------------------------------------------
+# The co-design as built: two material pairs ranked, the best re-built from its own file
+# ---------------------------------------------------------------------------------------------
+BOX = {"membrane_thickness": (45e-6, 95e-6), "strut_diameter": (0.65e-3, 1.05e-3)}
+"""A small design box (the search domain, not an answer) so that the maps build in about a second."""
+H = 5e-3  # FE element size (m): coarse, the same for the map and the fresh-FE re-check
+START = ({"roll_amplitude": math.radians(59.0), "pitch_amplitude": math.radians(68.0), "pitch_phase": 1.6},)
+
+
+@pytest.fixture(scope="module")
+def ranking(hawkmoth):
+    from flapopt.design.wing_design_search import rank_materials
+
+    return rank_materials(hawkmoth, ["kapton+cfrp", "mylar+cfrp"],
+                          problem_options={"box": BOX, "intervals": 20, "mesh_size": H}, levels=1, kinematics=START,
+                          refine_factor=1.15)
+
+
+def test_per_material_ranking_is_computed(ranking):
+    """The ranking follows the computed, re-checked powers; each result is its own material's design."""
+    assert [r.material for r in ranking] != [] and {r.material for r in ranking} == {"kapton+cfrp", "mylar+cfrp"}
+    powers = [r.summary["power_rms_W"] for r in ranking if r.success]
+    assert powers == sorted(powers) and len(powers) == 2
+    for r in ranking:
+        mem, strut = r.summary["membrane_material"], r.summary["strut_material"]
+        assert (mem, strut) == tuple({"kapton+cfrp": ("kapton-hn", "cfrp-ud-t300"),
+                                      "mylar+cfrp": ("mylar-pet", "cfrp-ud-t300")}[r.material])
+        for k, (lo, hi) in BOX.items():
+            assert lo * (1 - 1e-7) <= r.summary["design"][f"{k}_m"] <= hi * (1 + 1e-7)  # Ipopt relaxes bounds by 1e-8
+
+
+def test_codesigned_wing_as_built_agrees_with_the_optimiser(ranking):
+    """Re-built from its own definition (fresh FE on the map's mesh, both modes, the definition's mass) and
+    re-simulated in the time domain (CVODES periodic steady state): P_RMS within 1 %, lift = weight within 1e-4,
+    strains within the limits; the orbit is Floquet-stable in the collocation and in the time domain."""
+    best = ranking[0]
+    sol, s = best.best, best.summary
+    chk = sol.checks["as_built"]
+    assert best.success and sol.converged and sol.stable and chk["passed"]
+    assert abs(chk["power_rms_W"] / chk["power_rms_nlp_W"] - 1.0) <= 0.01
+    assert abs(chk["lift_to_weight"] - 1.0) <= 1e-4
+    assert len(chk["natural_frequencies_hz_fe"]) == 2 == best.problem.n_modes
+    np.testing.assert_allclose(chk["natural_frequencies_hz_fe"], chk["natural_frequencies_hz_nlp"], rtol=1e-3)
+    assert chk["wing_mass_kg_definition"] == pytest.approx(chk["wing_mass_kg_nlp"], rel=1e-9)
+    assert chk["floquet_max_abs_time_domain"] < 1.0 and sol.floquet_max_abs < 1.0  # stable in both
+    # the body carries two designed wings: total mass = fuselage + 2 m_w, lift = that weight
+    assert s["total_mass_kg"] == pytest.approx(s["fuselage_mass_kg"] + 2 * s["wing_mass_kg"], rel=1e-12)
+    assert s["fuselage_mass_kg"] == pytest.approx(1.648e-3 - 2 * s["reference_wing_mass_kg"], rel=1e-9)
+    for part, lim in s["strain_limit"].items():
+        assert s["peak_strain"][part] <= lim * 1.01
+    # Λ against the same wing made rigid: that wing's own time-domain power on the same kinematics
+    assert s["compliance_ratio"] == pytest.approx(s["power_rms_rigid_W"] / s["power_rms_W"], rel=1e-12)
+
+
+def test_strain_constraint_binds_when_the_limit_is_tightened(ranking):
+    """Half of the optimum's strain utilisation: the strain constraint is active (reported), the peak strain
+    sits on the tightened limit, and the power rises."""
+    best = ranking[0]
+    pb, sol = best.problem, best.best
+    peaks = pb.peak_strain_nlp(sol)
+    use = {k: peaks[k] / pb.strain_limits[k] for k in peaks}
+    part = max(use, key=use.get)
+    f = 0.5 * use[part]
+    tight = pb.solve(warm=sol, parameters={**sol.parameters, "strain_limit_factor": f}, recheck=True)
+    assert tight.success, tight.reasons
+    names = {a["name"].split("[")[0] for a in tight.active_bounds}
+    assert f"{part} strain <= limit" in names
+    assert pb.peak_strain_nlp(tight)[part] == pytest.approx(f * pb.strain_limits[part], rel=1e-5)
+    assert pb.power_rms_nlp(tight) > pb.power_rms_nlp(sol)
+    s = summarise_of(pb, tight)
+    assert any(b.startswith(f"{part} strain <= limit") for b in s["active_bounds"])
+
+
+def summarise_of(problem, sol):
+    from flapopt.design.wing_design import summarise
+
+    return summarise(problem, sol, n_times=400)
+
+
+def test_strain_pareto_front_is_monotone(ranking):
+    """ε-constraint on the strain-limit factor: tighter limits give larger margins and never less power."""
+    from flapopt.design.wing_design_search import strain_front
+
+    best = ranking[0]
+    rows = strain_front(best.problem, best.best, fractions=(1.0, 0.8, 0.6), recheck=False)
+    assert [r["strain_limit_factor"] for r in rows] == sorted((r["strain_limit_factor"] for r in rows), reverse=True)
+    ok = [r for r in rows if "power_rms_W" in r]
+    assert len(ok) == 3
+    for a, b in zip(ok, ok[1:], strict=False):
+        assert b["strain_margin"] > a["strain_margin"] and b["power_rms_W"] >= a["power_rms_W"] * (1 - 1e-9)
+
+
+def test_the_designed_wing_file_round_trips(ranking, tmp_path, capsys):
+    """Written back as a definition file, the designed wing is read by `flapopt wing show` (the same ω₁ and
+    mass), `flapopt wingbeat --wing` at the optimal kinematics gives the optimiser's power and lift = weight,
+    and `flapopt hover --wing` accepts it (JSON keys of problems/hover_power.py, exit 0)."""
+    import json
+
+    from flapopt.cli import main
+    from flapopt.model.wing_file import load_wing_definition, write_wing_definition
+
+    best = ranking[0]
+    pb, sol, s = best.problem, best.best, best.summary
+    path = write_wing_definition(pb.definition_at(sol), tmp_path / "designed.toml")
+    defn = load_wing_definition(path)
+    assert defn.membrane.material_ref == "kapton-hn" or defn.membrane.material_ref == "mylar-pet"
+    assert defn.flier.body_mass == pytest.approx(s["total_mass_kg"], rel=1e-12)
+    mm = f"{H * 1e3:g}"
+    assert main(["wing", "show", str(path), "--json", "--modes", "2", "--mesh-size-mm", mm]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["natural_frequencies_hz"][0] == pytest.approx(s["natural_frequencies_hz"][0], rel=1e-9)
+    assert shown["mass_kg"] == pytest.approx(s["wing_mass_kg"], rel=1e-12)
+    kin = [x for k in ("roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad", "deviation_amplitude_deg",
+                       "deviation_phase_rad") for x in ("--" + k.replace("_", "-"), repr(s[k]))]
+    assert main(["wingbeat", "--wing", str(path), "--modes", "2", "--mesh-size-mm", mm, "--json", *kin]) == 0
+    wb = json.loads(capsys.readouterr().out)
+    assert wb["power_rms_W"] == pytest.approx(s["power_rms_W"], rel=1e-9)
+    assert abs(wb["lift_to_weight"] - 1.0) <= 1e-4
+    assert main(["hover", "--wing", str(path), "--modes", "2", "--mesh-size-mm", mm, "--intervals", "20",
+                 "--starts", "2", "--json", "--out", str(tmp_path / "hover")]) == 0
+    hv = json.loads(capsys.readouterr().out)
+    from test_cli_hover import HOVER_POWER_KEYS
+
+    assert HOVER_POWER_KEYS <= set(hv) and hv["success"]
+    assert hv["wing_mass_kg"] == pytest.approx(s["wing_mass_kg"], rel=1e-12)

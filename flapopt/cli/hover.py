@@ -91,11 +91,9 @@ def run(args: argparse.Namespace) -> int:
     defn = _load(args.wing)
     f = defn.flier.frequency
     lo, hi = args.natural_frequency_bounds_hz or (f / 25.0, 20.0 * f)
-    from flapopt.errors import check_output_dir
-
-    out = check_output_dir("--out", pathlib.Path(args.out or f"results/hover/{defn.name}"))
     from flapopt.design.hover import HoverProblem, HoverSpec, summarise
     from flapopt.design.hover_search import global_search
+    from flapopt.errors import check_output_dir
     from flapopt.fem.wing_modes import wing_insect
 
     h = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
@@ -103,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
         insect = wing_insect(defn, n_modes=args.modes, mesh_size=h)
     except InputError as exc:
         raise InputError(f"--modes / --mesh-size-mm: {exc}") from None
+    out = check_output_dir("--out", pathlib.Path(args.out or f"results/hover/{defn.name}"))  # before any solve
     spec = HoverSpec(objective=args.objective, optimise_natural_frequency=not args.as_built,
                      natural_frequency_bounds_hz=(lo, hi))
     elastic = HoverProblem(insect, spec, intervals=args.intervals, degree=args.degree,
