@@ -195,6 +195,7 @@ def main(argv=None) -> int:
         summary["figures"] = figs
     text = json.dumps(summary, indent=2, default=_plain)
     (out / "summary.json").write_text(text)
+    (out / "table.md").write_text(markdown_table(summary))
     (out / "solution.json").write_text(best.best.to_json())
     if args.json:
         print(text)
@@ -213,6 +214,36 @@ def main(argv=None) -> int:
         print(f"rigid optimum {p_rigid:.5f} W, abstract-omega_1 optimum {p_abs:.5f} W")
         print(f"wrote {out}/summary.json and {summary['definition_file']}")
     return 0
+
+
+def markdown_table(summary: dict) -> str:
+    """The per-material ranking and the references as a markdown table (the one in docs/validation.md)."""
+    refs = summary["references"]
+    head = ("| design | membrane | strut | f₁, f₂ (Hz) | ω/ω₁ | wing mass (mg) | P_RMS (W) | Λ (same wing rigid) "
+            "| saving vs rigid optimum | peak strain / limit (membrane, strut) | success |")
+    lines = [head, "|" + "---|" * 11]
+    for name, key in (("rigid wing (reference file)", "rigid_optimum"),
+                      ("abstract ω₁ knob (own FE modes, moduli scaled)", "abstract_optimum")):
+        r = refs[key]
+        if r is None:
+            continue
+        f = ", ".join(f"{x:.1f}" for x in r["natural_frequencies_hz"][:2]) or "–"
+        sav = 1.0 - r["power_rms_W"] / refs["rigid_optimum"]["power_rms_W"]
+        lines.append(f"| {name} | – | – | {f} | {r['frequency_ratio']:.3f} | {1e6 * r['wing_mass_kg']:.1f} | "
+                     f"{r['power_rms_W']:.4f} | {r['compliance_ratio']:.3f} | {100 * sav:+.1f} % | – | "
+                     f"{r['success']} |")
+    for r in summary["ranking"]:
+        if "design" not in r:
+            lines.append(f"| {r['material']} | | | | | | | | | | False: {'; '.join(r['reasons'])} |")
+            continue
+        d = r["design"]
+        f = ", ".join(f"{x:.1f}" for x in r["natural_frequencies_hz"][:2])
+        use = ", ".join(f"{r['peak_strain'][k] / r['strain_limit'][k]:.2f}" for k in r["strain_limit"])
+        lines.append(f"| {r['material']} | {d['membrane_thickness_um']:.1f} µm | {d['strut_diameter_um'] / 1e3:.3f} mm "
+                     f"| {f} | {r['frequency_ratio']:.3f} | {1e6 * r['wing_mass_kg']:.1f} | {r['power_rms_W']:.4f} | "
+                     f"{r['compliance_ratio']:.3f} | {100 * r['saving_vs_rigid_optimum']:+.1f} % | {use} | "
+                     f"{r['success']} |")
+    return "\n".join(lines) + "\n"
 
 
 def _deflection_sensitivity(problem: WingDesignProblem, sol: Solution) -> list[dict]:

@@ -229,3 +229,17 @@ def test_the_designed_wing_file_round_trips(ranking, tmp_path, capsys):
 
     assert HOVER_POWER_KEYS <= set(hv) and hv["success"]
     assert hv["wing_mass_kg"] == pytest.approx(s["wing_mass_kg"], rel=1e-12)
+
+
+def test_the_deflection_bound_admits_the_seeds_own_optimum():
+    """DEFLECTION_LIMIT (mass-weighted RMS deflection / span) lies above the seed's Table 5.2 optimum, with a
+    margin under 25 % (docs/conventions.md): the co-design may deform as much as the seed's wing, not more."""
+    from flapopt.design.wing_design import DEFLECTION_LIMIT
+
+    hp = HoverProblem(intervals=20)
+    sol = hp.solve(hp.start(natural_frequency=2 * math.pi * 85.0, **KIN))
+    assert sol.converged and sol.stable and 80 < sol.variables["natural_frequency"] / 2 / math.pi < 86
+    _, q = sol.sample("q")
+    w = hp.insect.wing
+    delta = float(np.max(np.abs(q))) / math.sqrt(w.mass.mass) / w.planform.span
+    assert 1.0 < DEFLECTION_LIMIT / delta < 1.25

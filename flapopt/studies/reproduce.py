@@ -582,6 +582,61 @@ def _steering_rows(stg, tr, ctx: Context) -> list[Row]:
     ]
 
 
+def _scale_text(d: dict, keys=("compliance_ratio", "saving", "frequency_ratio")) -> str:
+    if not d.get("success") and d.get("saving") is None:
+        return "no stable design found"
+    parts = {"compliance_ratio": f"Λ {d['compliance_ratio']:.3f}", "saving": f"saving {100 * d['saving']:+.1f} %",
+             "frequency_ratio": f"ω/ω₁ {d['frequency_ratio']:.3f}",
+             "wing_mass_ratio": f"wing mass ×{d.get('wing_mass_ratio', math.nan):.2f}"}
+    text = ", ".join(parts[k] for k in keys)
+    return text if d.get("success") else text + " (not a success: " + "; ".join(d.get("reasons", ["?"])) + ")"
+
+
+def study_scale(ctx: Context) -> list[Row]:
+    """§5.3 closing conjecture: the elastic benefit for the hawkmoth, the bumblebee and the fruit fly
+    (:mod:`flapopt.studies.scale_study`)."""
+    from flapopt.studies import scale_study as sc
+
+    r = sc.run(ctx.fast)
+    _dump(ctx.out / "scale_study.json", r)
+    if ctx.figures:
+        from flapopt.plotting.wing_design import plot_scale_study
+
+        plot_scale_study(ctx.out, [v | {"insect": v["label"]} for v in r.values()])
+    S = "scale"
+    names = list(sc.INSECTS)
+    lab = {n: r[n]["label"] for n in names}
+    sav = {f"saving ({lab[n]})": r[n]["abstract"].get("saving", math.nan) for n in names}
+    ia = {f"inertial / aero ({lab[n]})": r[n]["inertial_to_aero"] for n in names}
+    big, small = r[names[0]]["abstract"].get("saving", math.nan), r[names[-1]]["abstract"].get("saving", math.nan)
+    rows = [
+        Row(S, "§5.3 conjecture: power saving of the best elastic wing vs the rigid optimum (own FE modes, ω₁ free), "
+               "hawkmoth / bumblebee / fruit fly", "smaller insects benefit only marginally",
+            " / ".join(f"{100 * v:.1f} %" for v in sav.values()),
+            all_of(ordered(sav), below(small / big, 0.5, "fruit fly saving / hawkmoth saving"),
+                   why="'only marginally': under half the hawkmoth's saving, and smaller with size"),
+            "the abstract knob: mode shapes and mass of each wing's own definition file, every modulus scaled"),
+        Row(S, "§5.3 mechanism: RMS inertial / RMS aerodynamic power of the rigid wing at its optimum",
+            "inertial exceeds aerodynamic at large scales, similar in small insects",
+            " / ".join(f"{v:.2f}" for v in ia.values()),
+            all_of(ordered(ia), above(ia[f"inertial / aero ({lab[names[0]]})"], 1.0, "hawkmoth ratio"),
+                   why="'exceed': ratio above 1 for the hawkmoth, falling with size")),
+        Row(S, "§5.3 ω/ω₁ at the hawkmoth's best elastic wing (own FE modes, ω₁ free)", 0.3,
+            r[names[0]]["abstract"].get("frequency_ratio", math.nan),
+            Tol(abs=0.03, why="the seed's threshold has one digit; its own Table 5.2 optimum has 25/84.6 = 0.296"),
+            "the benefit sits just above the 3ω resonance: ω₁ ≈ 3.3 ω"),
+    ]
+    for n in names:
+        rows.append(Row(S, f"{lab[n]}: best elastic wing, own FE modes, ω₁ free (Λ, saving, ω/ω₁)", "—",
+                        _scale_text(r[n]["abstract"]), None, "Λ against the same wing rigid on the same kinematics"))
+    for n in names:
+        rows.append(Row(S, f"{lab[n]}: buildable wing, {sc.MATERIALS} (Λ, saving, ω/ω₁, mass)", "—",
+                        _scale_text(r[n]["buildable"], ("compliance_ratio", "saving", "frequency_ratio",
+                                                        "wing_mass_ratio")), None,
+                        "membrane thickness and leading-edge vein diameter co-designed; the wings' own mass carried"))
+    return rows
+
+
 StudyFn = Callable[[Context], list]
 STUDIES: dict[str, tuple[str, StudyFn]] = {
     "ch2": ("Ch. 2 modal wing: excitation, responses, beat, sensitivity, strains", study_ch2),
@@ -593,6 +648,7 @@ STUDIES: dict[str, tuple[str, StudyFn]] = {
     "lift": ("§4.2.2 lift", study_lift),
     "fem": ("FE modes (issue: FE)", study_fem),
     "steering": ("Ch. 4 steering, Fig. 4.6/4.7/4.9/4.11 (issue: steering)", study_steering),
+    "scale": ("§5.3 conjecture: elastic benefit vs insect size, abstract and buildable wings (issue 14)", study_scale),
 }
 
 
