@@ -113,7 +113,8 @@ def _record(problem: WingDesignProblem, sol: Solution, design: dict, kin: dict) 
 
 def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINEMATICS, parameters: dict | None = None,
            refine: bool = True, refine_factor: float = 1.3, refine_intervals: int | None = None, max_iter: int = 400,
-           workers: int | None = 1, n_times: int = 1000) -> DesignResult:
+           workers: int | None = 1, n_times: int = 1000, branch_points: int | None = None,
+           branch_kinematics=None) -> DesignResult:
     """The best stable co-designed wing of one problem (see the module notes).
 
     Parameters
@@ -137,6 +138,10 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
         Worker processes (default 1; None: every core).
     n_times : int
         Samples of the time-domain re-check.
+    branch_points : int, optional
+        One design variable: points of the branch continuation (default max(12, 3 levels)).
+    branch_kinematics : sequence of dict, optional
+        One design variable: start kinematics of the branches (default ``kinematics``).
     """
     if not refine_factor > 1.0:
         raise InputError(f"refine_factor must be > 1, got {refine_factor!r}")
@@ -151,8 +156,8 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
     sols = solve_many(solve, tasks, nlp=problem.nlp, workers=workers)
     cands = [_record(problem, s, dv, kin) for s, (dv, kin) in zip(sols, tasks, strict=True)]
     if len(problem.source.variables) == 1:
-        for kin in kinematics:
-            cands += _branch(problem, pars, kin, max(12, 3 * levels), max_iter)
+        for kin in (kinematics if branch_kinematics is None else branch_kinematics):
+            cands += _branch(problem, pars, dict(kin), branch_points or max(12, 3 * levels), max_iter)
     stable = [c for c in cands if c["stable"]]
     if not stable:
         return DesignResult(problem.material, problem, None, None, cands, 0, time.perf_counter() - t0)

@@ -29,11 +29,12 @@ MATERIALS = "cuticle+vein"
 def settings(fast: bool) -> dict:
     """Grids of the study: coarse in fast mode (CI), the documented numbers otherwise."""
     if fast:
-        return {"intervals": 16, "search_intervals": 16, "levels_abstract": 2, "levels_buildable": 2,
-                "kinematics_buildable": 2, "refine": False, "mesh_divisions": 6,
-                "map_options": {"fit_tol": 1e-2, "max_nodes": 400}, "n_times": 400}
-    return {"intervals": 30, "search_intervals": 16, "levels_abstract": 4, "levels_buildable": 3,
-            "kinematics_buildable": 3, "refine": True, "mesh_divisions": 10, "map_options": None, "n_times": 1000}
+        return {"intervals": 20, "search_intervals": 16, "levels_abstract": 1, "kinematics_abstract": (1, 3),
+                "branch_points": 12, "levels_buildable": 2, "kinematics_buildable": (1,), "refine": True,
+                "mesh_divisions": 6, "map_options": {"fit_tol": 1e-2, "max_nodes": 400}, "n_times": 400}
+    return {"intervals": 30, "search_intervals": 16, "levels_abstract": 4, "kinematics_abstract": (0, 1, 2, 3),
+            "branch_points": 12, "levels_buildable": 3, "kinematics_buildable": (0, 1, 2, 3), "refine": True,
+            "mesh_divisions": 10, "map_options": None, "n_times": 1000}
 
 
 def _mesh(defn, divisions: int) -> float:
@@ -77,13 +78,16 @@ def run(fast: bool = False) -> dict:
         h = _mesh(defn, cfg["mesh_divisions"])
         spec = DesignSpec()
         rigid = search(WingDesignProblem(defn, design="rigid", spec=spec, intervals=cfg["intervals"]), levels=1,
-                       n_times=cfg["n_times"])
+                       n_times=cfg["n_times"], kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_abstract"]])
         p_rigid = rigid.summary["power_rms_W"]
         abstract = search(WingDesignProblem(defn, design="stiffness", spec=spec, intervals=cfg["intervals"],
-                                            mesh_size=h), levels=cfg["levels_abstract"], n_times=cfg["n_times"])
+                                            mesh_size=h), levels=cfg["levels_abstract"], n_times=cfg["n_times"],
+                          kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_abstract"]],
+                          branch_points=cfg["branch_points"])
         build = search(WingDesignProblem(defn, MATERIALS, spec=spec, intervals=cfg["search_intervals"], mesh_size=h,
                                          map_options=cfg["map_options"]),
-                       levels=cfg["levels_buildable"], kinematics=START_KINEMATICS[:cfg["kinematics_buildable"]],
+                       levels=cfg["levels_buildable"],
+                       kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_buildable"]],
                        refine=cfg["refine"], refine_intervals=cfg["intervals"], n_times=cfg["n_times"])
         # how much of the rigid wing's power is inertial (the conjecture's mechanism)
         pb, sol = rigid.problem, rigid.best
