@@ -38,6 +38,7 @@ nav:
       - hover: api/hover.md
       - fem: api/fem.md
       - wings as built: api/wings.md
+      - wing co-design: api/wing_design.md
       - steering: api/steering.md
       - studies: api/studies.md
       - batch: api/batch.md
