@@ -288,10 +288,11 @@ class _BatchWingDesign:
     default_time_limit_s = 300.0  # a cold co-design solve takes ~1 s at N = 20; 400 iterations a few s at N = 40
 
     def __init__(self, materials: str = "mylar+cfrp", wing: str | None = None, intervals: int = 40, degree: int = 3,
-                 modes: int = 2, mesh_size_mm: float = 3.0):
+                 modes: int = 2, mesh_size_mm: float = 3.0, box: dict | None = None):
         if materials not in MATERIAL_PAIRS:
             raise ValueError(f"materials must be one of {', '.join(MATERIAL_PAIRS)}, got {materials!r}")
-        self.problem = WingDesignProblem(_definition(wing), materials, spec=DesignSpec(n_modes=modes),
+        box = None if box is None else {k: (float(v[0]), float(v[1])) for k, v in box.items()}
+        self.problem = WingDesignProblem(_definition(wing), materials, spec=DesignSpec(n_modes=modes), box=box,
                                          intervals=intervals, degree=degree, mesh_size=mesh_size_mm * 1e-3)
 
     def solve(self, params: dict, *, start: int = 0, seed: int = 0, max_iter=None, warm_start=None):
@@ -314,7 +315,7 @@ class _BatchWingDesign:
 
 def build_problem(**settings):
     """Factory for ``flapopt batch``: settings ``materials``, ``wing``, ``intervals``, ``degree``, ``modes``,
-    ``mesh_size_mm``."""
+    ``mesh_size_mm``, ``box`` (variable -> [lo, hi], SI)."""
     return _BatchWingDesign(**settings)
 
 

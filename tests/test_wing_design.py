@@ -243,3 +243,46 @@ def test_the_deflection_bound_admits_the_seeds_own_optimum():
     w = hp.insect.wing
     delta = float(np.max(np.abs(q))) / math.sqrt(w.mass.mass) / w.planform.span
     assert 1.0 < DEFLECTION_LIMIT / delta < 1.25
+
+
+# ---------------------------------------------------------------------------------------------
+# problems/wing_design.py: one-line errors and the batch factory
+# ---------------------------------------------------------------------------------------------
+SCRIPT = __import__("pathlib").Path(__file__).resolve().parents[1] / "problems" / "wing_design.py"
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--levels", "0"], "--levels"),
+    (["--materials", "balsa+steel"], "--materials"),
+    (["--modes", "9"], "--modes"),
+    (["--intervals", "1"], "--intervals"),
+    (["--mesh-size-mm", "nan"], "--mesh-size-mm"),
+    (["--deflection-limit", "0"], "deflection_limit"),
+    (["--strain-limit-factor", "2"], "strain_limit_factor"),
+    (["--wing", "missing.toml"], "--wing"),
+])
+def test_script_bad_input_is_one_line_exit_2(args, needle, tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path / "out"), *args], capture_output=True,
+                       text=True, cwd=tmp_path, timeout=120)
+    assert p.returncode == 2, p.stderr
+    line, = p.stderr.strip().splitlines()
+    assert needle in line and "Traceback" not in p.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_batch_factory_solves_a_case():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("wing_design_script", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    prob = mod.build_problem(materials="mylar+cfrp", intervals=20, mesh_size_mm=H * 1e3,
+                             box={k: list(v) for k, v in BOX.items()})
+    assert set(prob.parameter_info) == set(prob.parameters)
+    sol = prob.solve({"strain_limit_factor": 0.9}, start=0, seed=1)
+    assert sol.converged and sol.parameters["strain_limit_factor"] == 0.9
+    with pytest.raises(ValueError, match="unknown"):
+        prob.solve({"mass": 1.0})
