@@ -178,7 +178,7 @@ def main(argv=None) -> int:
 
     # 3. trade curves and figures
     if not args.no_plots:
-        from flapopt.cli.wing import plot_modes
+        from flapopt.plotting.modes import mode_shape_figure
         from flapopt.plotting.wing_design import plot_mass_curves, plot_strain_front
 
         front = strain_front(best.problem, best.best)
@@ -190,7 +190,13 @@ def main(argv=None) -> int:
         figs = [plot_mass_curves(out, curves, references={"rigid optimum (reference wing)": p_rigid,
                                                           "abstract ω₁ optimum (reference wing)": p_abs}),
                 plot_strain_front(out, front, best.material)]
-        plot_modes(best.problem.definition_at(best.best), rmodes, str(out / "designed_wing_modes.png"))
+        ddef = best.problem.definition_at(best.best)
+        fig = mode_shape_figure(rmodes, strut=ddef.strut_curve() if ddef.strut is not None else None,
+                                point_masses=ddef.point_masses, title=f"{ddef.name} (as built)")
+        fig.savefig(out / "designed_wing_modes.png", dpi=110)
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
         figs.append(str(out / "designed_wing_modes.png"))
         summary["figures"] = figs
     text = json.dumps(summary, indent=2, default=_plain)
