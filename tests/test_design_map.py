@@ -190,7 +190,7 @@ def test_save_load_and_disk_cache(dmap, strut_wing, tmp_path, monkeypatch):
     for k, val in dmap.evaluate(**v).items():
         np.testing.assert_array_equal(back.evaluate(**v)[k], val)
     assert back.labels == dmap.labels and back.bounds == dmap.bounds
-    monkeypatch.setenv("FLAPOPT_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
     box = {"strut_diameter": (0.35e-3, 0.45e-3)}
     first = build_design_map(strut_wing, box, n_modes=2, mesh_size=H)
     files = list((tmp_path / "design_maps").glob("*.npz"))

@@ -260,7 +260,7 @@ def test_every_kernel_mode_gives_the_same_solution(tmp_path, monkeypatch, family
     ocp.minimize(T + 1e-3 * ocp.integral(u**2))
     sols = {m: ocp.transcribe(intervals=10, family=family, kernels=m).solve() for m in ("expanded", "interpreted",
                                                                                          "compiled")}
-    assert len(list(tmp_path.glob("kernels_*.so"))) == 1
+    assert len(list((tmp_path / "kernels").glob("kernels_*.so"))) == 1
     for m, s in sols.items():
         assert s.success, m
         assert s.objective == pytest.approx(sols["expanded"].objective, rel=1e-10), m
@@ -268,7 +268,7 @@ def test_every_kernel_mode_gives_the_same_solution(tmp_path, monkeypatch, family
         np.testing.assert_allclose(s.w, sols["expanded"].w, rtol=1e-7, atol=1e-9)  # the same NLP, the same path
     # the library is cached by structure, and serves every grid size of the problem
     again = ocp.transcribe(intervals=25, family=family, kernels="compiled")
-    assert len(list(tmp_path.glob("kernels_*.so"))) == 1
+    assert len(list((tmp_path / "kernels").glob("kernels_*.so"))) == 1
     assert again.kernels.library == sols["compiled"].nlp.kernels.library
     assert again.solve().success
 

@@ -43,7 +43,6 @@ import hashlib
 import itertools
 import json
 import math
-import os
 import pathlib
 from collections import deque
 
@@ -52,6 +51,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
+from flapopt.cache import cache_root
 from flapopt.errors import InputError
 from flapopt.fem.wing_modes import CACHE_VERSION, default_mesh_size, principal_strain_magnitude, scales, wing_fe
 from flapopt.model.wing_definition import WingDefinition, section_properties
@@ -401,8 +401,8 @@ def build_design_map(defn: WingDefinition, box: DesignBox | dict | None = None, 
     seed : int
         Random held-out points.
     cache : bool
-        Reuse a map saved under ``$FLAPOPT_CACHE_DIR/design_maps`` (default
-        ``~/.cache/flapopt/design_maps``), keyed by a SHA-256 of the definition, the box and the
+        Reuse a map saved under ``$FLAPOPT_CACHE/design_maps`` (default
+        ``~/.cache/flapopt/design_maps``, :mod:`flapopt.cache`), keyed by a SHA-256 of the definition, the box and the
         settings.
     """
     if isinstance(box, dict):
@@ -437,8 +437,7 @@ def _single_thread_blas():
 
 
 def _cache_dir() -> pathlib.Path:
-    base = os.environ.get("FLAPOPT_CACHE_DIR")
-    return (pathlib.Path(base) if base else pathlib.Path.home() / ".cache" / "flapopt") / "design_maps"
+    return cache_root() / "design_maps"
 
 
 def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:

@@ -20,7 +20,7 @@ terms (statics links, boundary and integral constraints, end-point path constrai
 the objective) are small and differentiated by CasADi as usual.
 
 Modes (:class:`flapopt.ocp.Collocation` ``kernels=``): ``"compiled"`` (default; C from
-``cc -O1``, cached on disk by a hash of the kernels, falls back to ``"interpreted"`` without a
+``cc -O1``, cached in ``$FLAPOPT_CACHE/kernels`` by a hash of the kernels, falls back to ``"interpreted"`` without a
 compiler), ``"interpreted"`` (the same kernels in CasADi's virtual machine), ``"expanded"``
 (flapopt ≤ 0.1: the whole NLP expanded to SX, derivatives by CasADi).
 """
@@ -37,6 +37,7 @@ import tempfile
 import casadi as ca
 import numpy as np
 
+from flapopt.cache import cache_dir as shared_cache_dir
 from flapopt.errors import CompilerUnavailable
 
 MODES = ("compiled", "interpreted", "expanded")
@@ -44,9 +45,8 @@ FLAGS = ("-O1",)
 
 
 def cache_dir() -> pathlib.Path:
-    d = pathlib.Path(os.environ.get("FLAPOPT_CACHE", pathlib.Path.home() / ".cache" / "flapopt" / "nlp"))
-    d.mkdir(parents=True, exist_ok=True)
-    return d
+    """Where compiled kernels are kept (:func:`flapopt.cache.cache_dir`)."""
+    return shared_cache_dir("kernels")
 
 
 class Kernels:
