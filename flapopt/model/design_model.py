@@ -31,9 +31,13 @@ from flapopt.model.kinematics import angular_velocity, rotation_matrix
 from flapopt.model.power import total_power
 from flapopt.model.structure import CONVENTIONS, modal_functions, rigid_inertial_moment
 from flapopt.model.wing import Planform
-from flapopt.model.wing_model import OUTPUTS
 
 INPUTS = ("theta", "dtheta", "ddtheta", "q", "dq", "omega_n", "zeta", "a", "inertia")
+OUTPUTS = (
+    "ddq", "omega_wing", "omega_dot_wing", "force_wing", "moment_wing", "force_inertial",
+    "moment_inertial", "inertial_moment_wing", "gen_force", "energy", "p_aero", "p_rigid",
+    "p_elastic", "p_damping", "p_total",
+)
 
 
 def inertia_tensor(inertia) -> ca.SX:
@@ -67,7 +71,7 @@ class DesignWingModel:
         Inputs :data:`INPUTS`: ``theta(3)`` rad, ``dtheta(3)`` rad/s, ``ddtheta(3)`` rad/s², ``q(n)`` √kg·m,
         ``dq(n)`` √kg·m/s, ``omega_n(n)`` rad/s, ``zeta(n)``, ``a(2n)`` √kg·m as (a_1x, a_1y, a_2x, …),
         ``inertia(4)`` (I_xx, I_yy, I_xy, I_zz) kg·m² about the root. Outputs
-        :data:`flapopt.model.wing_model.OUTPUTS` (the same names, shapes and units as ``WingModel``).
+        :data:`OUTPUTS` (``WingModel`` is this model with the wing's own a and inertia as constants).
     """
 
     def __init__(self, planform: Planform, n_modes: int, coefficients: AeroCoefficients | None = None, *,

@@ -14,17 +14,10 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import check_choice
-from flapopt.model.aero import AeroCoefficients, ShapeIntegrals, aero_loads, aero_power
-from flapopt.model.kinematics import angular_velocity, rotation_matrix
-from flapopt.model.power import total_power
-from flapopt.model.structure import CONVENTIONS, modal_functions, rigid_inertial_moment
+from flapopt.model.aero import AeroCoefficients, ShapeIntegrals
+from flapopt.model.design_model import OUTPUTS, DesignWingModel
+from flapopt.model.structure import CONVENTIONS
 from flapopt.model.wing import Wing
-
-OUTPUTS = (
-    "ddq", "omega_wing", "omega_dot_wing", "force_wing", "moment_wing", "force_inertial",
-    "moment_inertial", "inertial_moment_wing", "gen_force", "energy", "p_aero", "p_rigid",
-    "p_elastic", "p_damping", "p_total",
-)
 
 
 class WingModel:
@@ -67,29 +60,15 @@ class WingModel:
         self.function = self._build()
 
     def _build(self) -> ca.Function:
+        # the design model with this wing's own a_k and inertia as constants: one implementation
+        dm = DesignWingModel(self.wing.planform, self.n_modes, self.coefficients, convention=self.convention,
+                             **self._opts)
         n = self.n_modes
         th, dth, ddth = (ca.SX.sym(s, 3) for s in ("theta", "dtheta", "ddtheta"))
         q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
         wn, zeta = ca.SX.sym("omega_n", n), ca.SX.sym("zeta", n)
-        fns = modal_functions(n, self.convention)
-        args = [th, dth, ddth, q, dq, wn, zeta, ca.DM(self.a), ca.DM(self.inertia)]
-        ddq = fns["accel"](*args)
-        energy = fns["energy"](*args)
-        rate = fns["energy_rate"](*args)
-        gen = fns["gen_force"](*args)
-        p_damp = fns["damping_power"](*args)
-        om = angular_velocity(th, dth)
-        dom = ca.jtimes(om, ca.vertcat(th, dth), ca.vertcat(dth, ddth))
-        force, moment = aero_loads(om, dom, self.shape, self.coefficients, **self._opts)
-        Rt = rotation_matrix(th[0], th[1], th[2]).T
-        inert = rigid_inertial_moment(self.wing.mass.tensor, om, dom)
-        p_aero = aero_power(moment, om)
-        p_rig, p_el = rate[0], rate[1]
-        p_tot = total_power(p_aero, p_rig + p_el, p_damp)
-        outs = [ddq, om, dom, force, moment, ca.mtimes(Rt, force), ca.mtimes(Rt, moment), inert, gen,
-                energy, p_aero, p_rig, p_el, p_damp, p_tot]
-        outs = ca.cse(outs)  # AD-generated energies repeat sub-expressions; ~2x fewer operations
-        return ca.Function("wing_model", [th, dth, ddth, q, dq, wn, zeta], outs,
+        outs = dm.function(th, dth, ddth, q, dq, wn, zeta, ca.DM(self.a), ca.DM(self.inertia))
+        return ca.Function("wing_model", [th, dth, ddth, q, dq, wn, zeta], list(outs),
                            ["theta", "dtheta", "ddtheta", "q", "dq", "omega_n", "zeta"], list(OUTPUTS))
 
     def modal_parameters(self) -> tuple[np.ndarray, np.ndarray]:
