@@ -22,7 +22,7 @@ import numpy as np
 
 from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
 from flapopt.design.hover import PARAMETER_RANGES, HoverProblem, HoverSpec, summarise
-from flapopt.design.hover_search import global_search
+from flapopt.design.hover_search import global_search, search_report
 from flapopt.design.hover_sweeps import sweep_natural_frequency
 from flapopt.ocp import Solution
 
@@ -70,22 +70,8 @@ def main(argv=None) -> int:
     rig = rigid.solve({k: best.variables[k] for k in rigid.variable_names})
     rig_summary = summarise(rigid, rig)
 
-    solves = [x for x in search.candidates if x["success"]]
     summary.update({
-        "starts": search.starts,
-        "starts_converged": search.starts_converged,
-        "starts_at_best": search.starts_at_best,
-        "distinct_optima": [{k: v for k, v in o.items() if k != "parameters"}
-                            | {"natural_frequency_hz": o["parameters"].get("natural_frequency", 0) / 2 / math.pi}
-                            for o in search.optima],
-        "solve_time_median_s": statistics.median(x["solve_s"] for x in solves),
-        "iterations_median": statistics.median(x["iterations"] for x in solves),
-        "build_time_s": elastic.nlp.build_time,
-        "search_wall_time_s": search.wall_time_s,
-        "rigid_optimum": {k: rig_summary[k] for k in ("status", "success", "power_rms_W", "roll_amplitude_deg",
-                                                      "pitch_amplitude_deg", "pitch_phase_rad", "lift_to_weight",
-                                                      "peak_power_per_mass_W_per_kg", "active_bounds")},
-        "compliance_ratio_vs_rigid_optimum": rig_summary["power_rms_W"] / summary["power_rms_W"],
+        **search_report(search, elastic, rig_summary, summary["power_rms_W"]),
         "intervals": args.intervals, "degree": args.degree, "objective_kind": args.objective,
     })
 

@@ -28,8 +28,9 @@ HOVER_POWER_KEYS = {
 
 
 def test_the_key_list_is_the_hover_scripts():
-    """Every key above is written by problems/hover_power.py or by summarise(), which it calls."""
-    text = (ROOT / "problems" / "hover_power.py").read_text() + (ROOT / "flapopt" / "design" / "hover.py").read_text()
+    """Every key above is written by problems/hover_power.py or by the library it calls (summarise, search_report)."""
+    text = "".join((ROOT / f).read_text() for f in ("problems/hover_power.py", "flapopt/design/hover.py",
+                                                   "flapopt/design/hover_search.py"))
     written = set(re.findall(r'"([a-z_A-Z0-9]+)"\s*:', text))
     assert HOVER_POWER_KEYS <= written, HOVER_POWER_KEYS - written
 

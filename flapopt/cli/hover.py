@@ -22,7 +22,6 @@ import argparse
 import json
 import math
 import pathlib
-import statistics
 
 import numpy as np
 
@@ -92,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     f = defn.flier.frequency
     lo, hi = args.natural_frequency_bounds_hz or (f / 25.0, 20.0 * f)
     from flapopt.design.hover import HoverProblem, HoverSpec, summarise
-    from flapopt.design.hover_search import global_search
+    from flapopt.design.hover_search import global_search, search_report
     from flapopt.errors import check_output_dir
     from flapopt.fem.wing_modes import wing_insect
 
@@ -124,7 +123,6 @@ def run(args: argparse.Namespace) -> int:
                          degree=args.degree)
     rig = rigid.solve({k: best.variables[k] for k in rigid.variable_names})
     rig_summary = summarise(rigid, rig)
-    solves = [x for x in search.candidates if x["success"]]
     summary.update({
         "wing": defn.name,
         "wing_file": str(args.wing),
@@ -134,21 +132,7 @@ def run(args: argparse.Namespace) -> int:
         "wing_mass_kg": insect.wing.mass.mass,
         "body_mass_kg": insect.body_mass,
         "natural_frequency_bounds_hz": [lo, hi],
-        "starts": search.starts,
-        "starts_converged": search.starts_converged,
-        "starts_at_best": search.starts_at_best,
-        "extra_starts": len(extra),
-        "distinct_optima": [{k: v for k, v in o.items() if k != "parameters"}
-                            | {"natural_frequency_hz": o["parameters"].get("natural_frequency", 0) / 2 / math.pi}
-                            for o in search.optima],
-        "solve_time_median_s": statistics.median(x["solve_s"] for x in solves) if solves else None,
-        "iterations_median": statistics.median(x["iterations"] for x in solves) if solves else None,
-        "build_time_s": elastic.nlp.build_time,
-        "search_wall_time_s": search.wall_time_s,
-        "rigid_optimum": {k: rig_summary[k] for k in ("status", "success", "power_rms_W", "roll_amplitude_deg",
-                                                      "pitch_amplitude_deg", "pitch_phase_rad", "lift_to_weight",
-                                                      "peak_power_per_mass_W_per_kg", "active_bounds")},
-        "compliance_ratio_vs_rigid_optimum": rig_summary["power_rms_W"] / summary["power_rms_W"],
+        **search_report(search, elastic, rig_summary, summary["power_rms_W"]),
         "intervals": args.intervals, "degree": args.degree, "objective_kind": args.objective,
     })
     if args.figures:

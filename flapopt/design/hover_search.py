@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import statistics
 import time
 
 import numpy as np
@@ -182,3 +183,27 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
                         sweep=sweep_rows, starts=len(cands), starts_requested=len(tasks),
                         starts_converged=sum(x["success"] for x in cands),
                         starts_at_best=at_best, wall_time_s=time.perf_counter() - t_start)
+
+
+RIGID_KEYS = ("status", "success", "power_rms_W", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
+              "lift_to_weight", "peak_power_per_mass_W_per_kg", "active_bounds")
+
+
+def search_report(search: SearchResult, problem: HoverProblem, rigid_summary: dict, power_rms_W: float) -> dict:
+    """The search's numbers for a summary (the ``--json`` keys of ``problems/hover_power.py`` and
+    ``flapopt hover``): starts, distinct optima, timings, and the rigid-wing optimum it is compared with."""
+    solves = [x for x in search.candidates if x["success"]]
+    return {
+        "starts": search.starts,
+        "starts_converged": search.starts_converged,
+        "starts_at_best": search.starts_at_best,
+        "distinct_optima": [{k: v for k, v in o.items() if k != "parameters"}
+                            | {"natural_frequency_hz": o["parameters"].get("natural_frequency", 0) / 2 / math.pi}
+                            for o in search.optima],
+        "solve_time_median_s": statistics.median(x["solve_s"] for x in solves) if solves else None,
+        "iterations_median": statistics.median(x["iterations"] for x in solves) if solves else None,
+        "build_time_s": problem.nlp.build_time,
+        "search_wall_time_s": search.wall_time_s,
+        "rigid_optimum": {k: rigid_summary[k] for k in RIGID_KEYS},
+        "compliance_ratio_vs_rigid_optimum": rigid_summary["power_rms_W"] / power_rms_W,
+    }
