@@ -7,6 +7,9 @@ Measures, in one run of this script:
 * for each backend, the steady-state wall time of the whole batch (workers already
   started and the problem built, as in a long batch) and the wall time including
   start-up (what a user waits for);
+* the wall time of the same cases solved bare on two forked processes pulling from a shared
+  counter (no sandbox, protocol, store or scheduler): the parallel bare reference, which
+  includes the machine's own slowdown when two processes run at once;
 * throughput, parallel efficiency ``T1 / (2 T2)``, and the batch overhead per case,
   ``wall * workers / N - bare``, as a fraction of the bare solve time; for Dask also
   its extra cost over the local pool on the same cases; the coordinator's CPU per case.
@@ -81,6 +84,43 @@ def bare_times(problem, spec, cases) -> list[float]:
         problem.solve(dict(case.params), start=case.start, seed=case.seed, max_iter=spec.max_iter, warm_start=None)
         times.append(time.perf_counter() - t)
     return times
+
+
+def _bare_worker(problem, spec, cases, counter, conn) -> None:
+    busy = 0.0
+    while True:
+        with counter.get_lock():
+            i = counter.value
+            counter.value += 1
+        if i >= len(cases):
+            break
+        case = cases[i]
+        t = time.perf_counter()
+        problem.solve(dict(case.params), start=case.start, seed=case.seed, max_iter=spec.max_iter, warm_start=None)
+        busy += time.perf_counter() - t
+    conn.send(busy)
+    conn.close()
+
+
+def bare_parallel(problem, spec, cases, workers: int = 2) -> float:
+    """Wall time of ``cases`` solved bare by ``workers`` forked processes pulling from a shared counter.
+
+    No batch machinery (no sandbox, pipe protocol, store or scheduler): what the same solves
+    cost on the same cores, including the machine's own slowdown when two processes run at once.
+    """
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    counter = ctx.Value("i", 0)
+    pipes = [ctx.Pipe(duplex=False) for _ in range(workers)]
+    t = time.perf_counter()
+    procs = [ctx.Process(target=_bare_worker, args=(problem, spec, cases, counter, w)) for _, w in pipes]
+    for pr in procs:
+        pr.start()
+    for (r, _), pr in zip(pipes, procs, strict=True):
+        r.recv()
+        pr.join()
+    return time.perf_counter() - t
 
 
 def start_backend(spec, factory, tmp: Path, label: str):
@@ -163,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     all_cases = spec.cases()
     rec = {label: [] for label in labels}
     bare_rounds: list[list[float]] = []
+    bare2_walls: list[float] = []  # the round's cases, bare, on two forked processes
     backends, startup = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -176,6 +217,7 @@ def main(argv: list[str] | None = None) -> int:
                 bare_n = n if args.bare_sample is None else args.bare_sample
                 sample = all_cases[done:done + m][:: max(1, m // max(1, bare_n // rounds))]
                 bare_rounds.append(bare_times(bare_problem, spec, sample))
+                bare2_walls.append(bare_parallel(bare_problem, spec, all_cases[done:done + m]))
                 order = labels if k % 2 == 0 else labels[::-1]  # alternate to spread background load
                 for label in order:
                     if label == "dask-2":  # a fresh cluster per round: an idle one would load the others
@@ -218,10 +260,17 @@ def main(argv: list[str] | None = None) -> int:
                  for k, (d, l) in enumerate(zip(rec["dask-2"], rec["local-2"], strict=True))]
         by_label = {r["label"]: r for r in runs}
         by_label["dask-2"]["extra_vs_local2_over_bare"] = statistics.median(extra)
+    for r in runs:  # against the same cases solved bare on as many forked processes, same round
+        if r["workers"] == 2:
+            r["overhead_vs_bare_parallel"] = statistics.median(
+                rec[r["label"]][k]["wall_s"] / bare2_walls[k] - 1 for k in range(rounds))
     by = {r["label"]: r for r in runs}
     bare_med = statistics.median(bare_all)
     result = {"problem": problem, "cases": n, "rounds": rounds, "bare_median_s": bare_med, "bare_mean_s": bare_mean,
-              "bare_serial_estimate_s": bare_mean * n, "runs": runs, "cpus": os.cpu_count(),
+              "bare_serial_estimate_s": bare_mean * n, "bare_parallel_wall_s": sum(bare2_walls),
+              "bare_parallel_efficiency": statistics.median(
+                  bare_means[k] * per_round[k] / (2 * bare2_walls[k]) for k in range(rounds)),
+              "runs": runs, "cpus": os.cpu_count(),
               "loadavg_before": load_before, "loadavg_after": os.getloadavg(),
               "machine_ceiling_before": ceiling_before, "machine_ceiling_after": machine_ceiling(),
               "targets": {"efficiency_2_workers": ">= 0.85", "dask_overhead_vs_bare": "<= 0.10",
@@ -257,6 +306,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"Dask overhead per case: {d2['overhead_per_case_s'] * 1e3:.2f} ms = {d2['overhead_vs_bare']:.1%} "
               f"of the bare solve, {d2['overhead_vs_bare_best_round']:.1%} in the least disturbed round "
               f"(target <= 10 %)")
+        print(f"Dask overhead against the same cases solved bare on 2 forked processes "
+              f"({result['bare_parallel_wall_s']:.2f} s in all, efficiency {result['bare_parallel_efficiency']:.1%} "
+              f"of the serial bare solves): {d2['overhead_vs_bare_parallel']:.1%} (target <= 10 %); "
+              f"local-2: {l2['overhead_vs_bare_parallel']:.1%}")
         print(f"Dask extra over local-2, same cases: {d2['extra_vs_local2_over_bare']:.1%} of the bare solve; "
               f"Dask/local-2 wall ratio {d2['wall_s'] / l2['wall_s']:.3f}")
     best = min(runs, key=lambda r: r["wall_with_startup_s"])

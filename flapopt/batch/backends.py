@@ -161,7 +161,12 @@ class DaskBackend:
 
     Cases are sent in chunks (several cases per Dask task) sized from the observed case
     time so that one task takes about ``target_task_s``; with cases of tens of
-    milliseconds this keeps the scheduler's per-task cost to a few percent.
+    milliseconds this keeps the scheduler's per-task cost to a few percent.  Chunks are
+    handed out by guided self-scheduling: at most two per worker thread are in flight,
+    and each new chunk takes at most ``1 / (2 × workers)`` of the cases not yet sent, so
+    chunks shrink towards the end of a batch and the workers finish within about one
+    case of each other (a fixed split would leave one worker running a long last chunk
+    alone).
 
     Parameters
     ----------
@@ -225,11 +230,15 @@ class DaskBackend:
         self._remaining = n
 
     @property
+    def _sent(self) -> int:
+        return sum(len(keys) for keys in self._futures.values())
+
+    @property
     def chunk(self) -> int:
         """Cases per Dask task now: about ``target_task_s`` of work, smaller towards the end.
 
-        Near the end of a batch chunks shrink to ``remaining / (2 * workers)`` so that the
-        last tasks finish together instead of one worker finishing a long chunk alone.
+        The size is also capped at ``unsent / (2 * workers)`` (guided self-scheduling), where
+        ``unsent`` counts the cases the runner still has that are not in a submitted task.
         """
         if self._fixed_chunk:
             return self._fixed_chunk
@@ -237,13 +246,17 @@ class DaskBackend:
             return 1
         size = round(self._target / max(self._case_time, 1e-4))
         if self._remaining is not None:
-            size = min(size, -(-self._remaining // (2 * self.workers)))
+            unsent = max(1, self._remaining - self._sent)
+            size = min(size, -(-unsent // (2 * self.workers)))
         return int(min(self._max_chunk, max(1, size)))
 
     @property
     def capacity(self) -> int:
-        """Cases in flight: two chunks per worker thread (and a minimum of 8)."""
-        return max(8, 2 * self.workers * self.chunk + self.chunk)
+        """Cases the runner may have in flight now: those in submitted tasks plus one more chunk
+        while fewer than two tasks per worker thread are out."""
+        if len(self._futures) < 2 * self.workers:
+            return self._sent + self.chunk
+        return self._sent + len(self._buffer)
 
     def describe(self) -> str:
         """Return a one-line description."""
