@@ -135,3 +135,23 @@ def test_problem_json_has_the_issue_keys(tmp_path, capsys):
     assert set(d["quintic"]) >= {"time_s", "peak_deviation_torque_Nm", "final_yaw_rate_deg_s"}
     assert d["final_yaw_rate_deg_s"] == pytest.approx(600.0, rel=1e-6)
     assert (tmp_path / "summary.json").exists()
+
+
+def test_the_coarse_grid_start_reaches_the_same_optimum_as_the_quintic_start(move_min_time, quintic):
+    """The default start (the N = 10 optimum sampled onto the grid) only changes the path, not the answer."""
+    json.dumps(move_min_time["coarse"])  # JSON-friendly
+    assert move_min_time["coarse"]["intervals"] == 10 and move_min_time["coarse"]["used"]
+    assert move_min_time["solve_s"] >= move_min_time["result"].timings["solve_s"]
+    plain = PhaseTransitionProblem(TransitionSpec(kind="phase"), intervals=20, coarse_intervals=None)
+    assert plain.coarse_nlp is None
+    direct = plain.solve(torque_limit=quintic["peak_torque"])
+    assert direct["coarse"] is None and direct["success"]
+    assert direct["result"].objective == pytest.approx(move_min_time["result"].objective, rel=1e-8)
+    assert direct["result"].iterations > move_min_time["result"].iterations  # the point of the coarse start
+
+
+def test_coarse_grid_is_skipped_on_small_grids_and_checked():
+    assert PhaseTransitionProblem(TransitionSpec(kind="phase"), intervals=15).coarse_nlp is None
+    for bad in (1, 2.5, "10"):
+        with pytest.raises(InputError, match="coarse_intervals"):
+            PhaseTransitionProblem(TransitionSpec(kind="phase"), intervals=20, coarse_intervals=bad)

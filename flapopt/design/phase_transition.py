@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import casadi as ca
 import numpy as np
@@ -110,13 +111,19 @@ class PhaseTransitionProblem:
         Torque bound also at t = 0 (default; see :class:`flapopt.ocp.Collocation`).
     kernels : str, optional
         How the NLP is evaluated (:class:`flapopt.ocp.Collocation`).
+    coarse_intervals : int or None
+        Grid of the coarse solve that starts the fine one (default 10, used when
+        ``intervals >= 2 * coarse_intervals``); None: start the fine grid from the quintic.
+        The coarse optimum, sampled onto the fine grid by name, is a far better start than
+        the quintic (the phase move takes 23 fine iterations instead of 83); the fine optimum
+        is the same to Ipopt's tolerance (``tests/test_refactor_numbers.py``).
     """
 
     STATES = ("phi_right", "phase_rate_right", "phi_left", "phase_rate_left", "momentum")
 
     def __init__(self, spec: TransitionSpec | None = None, insect: Insect | None = None, *,
                  intervals: int = 40, degree: int = 3, ipopt_options: dict | None = None, path_at_ends: bool = True,
-                 kernels: str | None = None):
+                 kernels: str | None = None, coarse_intervals: int | None = 10):
         self.spec = spec or TransitionSpec()
         self.model = SteeringModel(insect, eps=self.spec.aero_eps)
         self.insect = self.model.insect
@@ -128,6 +135,12 @@ class PhaseTransitionProblem:
         opts = {"ipopt.max_iter": 300, **(ipopt_options or {})}
         self.nlp = self.ocp.transcribe(intervals, degree, ipopt_options=opts, path_at_ends=path_at_ends,
                                        kernels=kernels)
+        if coarse_intervals is not None and not (isinstance(coarse_intervals, int) and coarse_intervals >= 2):
+            raise InputError(f"coarse_intervals must be an integer >= 2 or None, got {coarse_intervals!r}")
+        self.coarse_nlp = None
+        if coarse_intervals is not None and intervals >= 2 * coarse_intervals:
+            self.coarse_nlp = self.ocp.transcribe(coarse_intervals, degree, ipopt_options=opts,
+                                                  path_at_ends=path_at_ends, kernels=kernels)
 
     # -- model ---------------------------------------------------------------------------
     def _wing_angles(self, t, theta_s, phi, dphi, ddphi):
@@ -267,7 +280,7 @@ class PhaseTransitionProblem:
     def initial_guess(self, duration: float, torque_max: float, start_phase: float = 0.0) -> dict:
         """Start from the quintic (kind b) or a quintic out-and-back (kind a) of the given duration."""
         prof, _ = self.quintic_profile(duration)
-        ev = self.evaluate_profile(prof, duration, start_phase)
+        ev = self.evaluate_profile(prof, duration, start_phase, n=1001)  # a start: 1001 points resolve it
 
         def momentum(t):
             P = prof(t)
@@ -287,10 +300,16 @@ class PhaseTransitionProblem:
 
         Exactly one of ``torque_limit`` and ``duration`` is given.
 
+        Without ``start`` the fine grid starts from the coarse grid's optimum (see
+        ``coarse_intervals``), the coarse grid from the quintic; if the coarse solve fails, or the
+        fine solve from it does, the fine grid is solved from the quintic instead.
+
         Returns
         -------
         dict: ``result`` (Solution), ``solution`` (trajectories), ``T``, ``torque_max``, ``start_phase``,
-        ``final_yaw_rate`` (rad/s), ``peak_torque`` (N·m, at the nodes), ``node_torque`` (K, 2).
+        ``final_yaw_rate`` (rad/s), ``peak_torque`` (N·m, at the nodes), ``node_torque`` (K, 2),
+        ``coarse`` (the coarse solve's grid, status, iterations and time, or None), ``solve_s``
+        (wall time of all solves of this call, s).
         """
         if (torque_limit is None) == (duration is None):
             raise InputError("give exactly one of torque_limit (minimum time) or duration (minimum torque)")
@@ -310,10 +329,24 @@ class PhaseTransitionProblem:
             weights = {"w_time": 0.0, "w_torque": 1.0}
             tg = duration
             tau_g = 2e-3
+        t0 = time.perf_counter()
+        coarse = None
         if start is None:
-            start = self.initial_guess(tg, tau_g, start_phase)
+            quintic = self.initial_guess(tg, tau_g, start_phase)
+            start = quintic
+            if self.coarse_nlp is not None:
+                c = self.coarse_nlp.solve(guess=quintic, fix=fix, parameters=weights)
+                coarse = {"intervals": self.coarse_nlp.N, "status": c.status, "iterations": c.iterations,
+                          "solve_s": c.timings.get("solve_s"), "used": bool(c.converged)}
+                if c.converged:
+                    start = c
         sol = self.nlp.solve(guess=start, fix=fix, parameters=weights)
-        return self._package(sol)
+        if coarse is not None and coarse["used"] and not sol.converged:  # never worse than the quintic start
+            coarse["used"] = False
+            sol = self.nlp.solve(guess=quintic, fix=fix, parameters=weights)
+        out = self._package(sol)
+        out.update(coarse=coarse, solve_s=time.perf_counter() - t0)
+        return out
 
     def _package(self, sol: Solution) -> dict:
         out = {"result": sol, "success": sol.success}
@@ -377,6 +410,7 @@ def summarise(problem: PhaseTransitionProblem, out: dict) -> dict:
             "final_yaw_rate_deg_s": out["final_yaw_rate"] * RAD_S_TO_DEG_S,
             "peak_deviation_torque_Nm": out["peak_torque"], "torque_bound_Nm": out["torque_max"],
             "start_phase_rad": out["start_phase"], "iterations": r.iterations,
-            "solve_time_s": r.timings.get("solve_s"), "build_time_s": r.timings.get("build_s"),
+            "coarse_start": out.get("coarse"),
+            "solve_time_s": out.get("solve_s", r.timings.get("solve_s")), "build_time_s": r.timings.get("build_s"),
             "max_constraint_violation": r.max_constraint_violation, "active_bounds":
                 [f"{a['name']} ({a['side']})" for a in r.active_bounds], "reasons": r.reasons}
