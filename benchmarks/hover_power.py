@@ -305,6 +305,9 @@ def main():
         "main_job_vs_baseline": _row(mj["wall_s"] / mj["baseline_wall_s"] if mj.get("baseline_wall_s") else None,
                                      0.3),
         "dask_overhead_fraction": _row(dask_over, 0.10),
+        # the same cases solved bare on two forked processes: what Dask adds beyond the machine's own
+        # two-process slowdown (benchmarks/batch.py)
+        "dask_overhead_vs_parallel_bare": _row(runs.get("dask-2", {}).get("overhead_vs_bare_parallel"), 0.10),
     }
     if args.json:
         print(json.dumps(report, indent=2, default=float))

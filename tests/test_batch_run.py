@@ -208,3 +208,47 @@ def test_build_failure_in_the_workers_is_recorded_per_case(tmp_path):
                for r in rows)
     # the failed build is cached: only the first case paid for it
     assert sum(r["build_time_s"] > 0 for r in rows) <= 1
+
+
+def _bare_dask_backend(workers: int, case_time: float):
+    """A DaskBackend's scheduling state without a cluster (only the chunking logic is exercised)."""
+    from flapopt.batch.backends import DaskBackend
+
+    b = DaskBackend.__new__(DaskBackend)
+    b.workers, b._fixed_chunk, b._max_chunk, b._target = workers, None, 64, 0.5
+    b._futures, b._buffer, b._case_time, b._remaining = {}, [], case_time, None
+    return b
+
+
+def test_dask_chunks_are_guided_self_scheduled():
+    """At most two tasks per worker thread out; each chunk ≤ unsent / (2 workers); chunks shrink to 1."""
+    b = _bare_dask_backend(workers=2, case_time=0.02)  # 25 cases would fill the 0.5 s target
+    remaining, sent_sizes = 100, []
+    b.set_remaining(remaining)
+    while True:  # the runner's submission loop, with tasks completing one at a time once 4 are out
+        inflight = sum(map(len, b._futures.values())) + len(b._buffer)
+        if inflight < b.capacity and inflight < remaining:
+            size = b.chunk
+            b._futures[f"t{len(sent_sizes)}"] = ["c"] * size
+            sent_sizes.append(size)
+            assert len(b._futures) <= 2 * b.workers
+            continue
+        if not b._futures:
+            break
+        done = next(iter(b._futures))
+        remaining -= len(b._futures.pop(done))
+        b.set_remaining(remaining)
+    assert sum(sent_sizes) == 100
+    assert sent_sizes[:4] == [25, 19, 14, 11]  # ceil(unsent / 4): 100, 75, 56, 42 cases not yet sent
+    assert all(a >= b for a, b in zip(sent_sizes, sent_sizes[1:], strict=False))  # never growing
+    assert sent_sizes[-3:] == [1, 1, 1]  # the tail is handed out case by case
+
+
+def test_dask_chunk_follows_the_case_time_and_fixed_chunk():
+    b = _bare_dask_backend(workers=2, case_time=0.1)
+    b.set_remaining(1000)
+    assert b.chunk == 5  # 0.5 s target / 0.1 s per case
+    b._case_time = None
+    assert b.chunk == 1  # nothing measured yet
+    b._fixed_chunk = 7
+    assert b.chunk == 7
