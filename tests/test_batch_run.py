@@ -216,7 +216,7 @@ def _bare_dask_backend(workers: int, case_time: float):
 
     b = DaskBackend.__new__(DaskBackend)
     b.workers, b._fixed_chunk, b._max_chunk, b._target = workers, None, 64, 0.5
-    b._futures, b._buffer, b._case_time, b._remaining = {}, [], case_time, None
+    b._futures, b._open, b._buffer, b._case_time, b._remaining = {}, {}, [], case_time, None
     return b
 
 
@@ -226,17 +226,18 @@ def test_dask_chunks_are_guided_self_scheduled():
     remaining, sent_sizes = 100, []
     b.set_remaining(remaining)
     while True:  # the runner's submission loop, with tasks completing one at a time once 4 are out
-        inflight = sum(map(len, b._futures.values())) + len(b._buffer)
+        inflight = sum(map(len, b._open.values())) + len(b._buffer)
         if inflight < b.capacity and inflight < remaining:
-            size = b.chunk
-            b._futures[f"t{len(sent_sizes)}"] = ["c"] * size
+            size, n = b.chunk, len(sent_sizes)
+            b._futures[f"t{n}"] = (n, [f"c{n}-{i}" for i in range(size)])
+            b._open[n] = set(b._futures[f"t{n}"][1])
             sent_sizes.append(size)
             assert len(b._futures) <= 2 * b.workers
             continue
         if not b._futures:
             break
-        done = next(iter(b._futures))
-        remaining -= len(b._futures.pop(done))
+        chunk, _ = b._futures.pop(next(iter(b._futures)))
+        remaining -= len(b._open.pop(chunk))
         b.set_remaining(remaining)
     assert sum(sent_sizes) == 100
     assert sent_sizes[:4] == [25, 19, 14, 11]  # ceil(unsent / 4): 100, 75, 56, 42 cases not yet sent
@@ -252,3 +253,50 @@ def test_dask_chunk_follows_the_case_time_and_fixed_chunk():
     assert b.chunk == 1  # nothing measured yet
     b._fixed_chunk = 7
     assert b.chunk == 7
+
+
+STREAMED = """
+name = "streamed"
+[run]
+time_limit_s = 120
+[[sweep.cases]]
+a = 1.0
+[[sweep.cases]]
+a = 1.5
+[[sweep.cases]]
+inject = "sleep"
+sleep_s = 60
+"""
+
+_DASK_RUNNER = """
+import sys
+from flapopt.batch import run_batch
+from flapopt.batch.backends import DaskBackend
+if __name__ == "__main__":
+    run_batch(sys.argv[1], sys.argv[2], backend=DaskBackend(local_workers=1, chunk=3), progress=False)
+"""
+
+
+def test_killed_dask_batch_keeps_the_cases_finished_inside_a_running_chunk(tmp_path):
+    """One Dask task holds all three cases; the first two are stored while the third still runs,
+    so killing everything then (coordinator, cluster, sandboxes) loses no finished case."""
+    spec = write_spec(tmp_path, STREAMED)
+    store = tmp_path / "streamed.sqlite"
+    script = tmp_path / "run_dask.py"
+    script.write_text(_DASK_RUNNER)
+    proc = subprocess.Popen([sys.executable, str(script), str(spec), str(store)], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.time() + 50  # well before the third case's 60 s sleep ends its chunk
+        while _count(store) < 2 and time.time() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        stored_while_running = _count(store)
+        alive = proc.poll() is None
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    assert alive, proc.stderr.read().decode()[-2000:]
+    assert stored_while_running == 2
+    rows = _by_case(store)
+    assert sorted(r["params"]["a"] for r in rows.values()) == [1.0, 1.5]
+    assert all(r["success"] for r in rows.values())

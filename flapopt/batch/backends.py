@@ -26,6 +26,7 @@ import os
 import queue
 import threading
 
+from flapopt.batch.stream import ResultChannel, local_address_towards, send
 from flapopt.batch.worker import Sandbox
 
 __all__ = ["LocalBackend", "DaskBackend", "run_task_in_sandbox", "run_chunk_in_sandbox", "make_backend",
@@ -147,13 +148,23 @@ _QUIET_LOCAL_CLUSTER = {
 }
 
 
-def run_chunk_in_sandbox(tasks: list, time_limit_s: float | None, build_time_limit_s: float) -> list[dict]:
+def run_chunk_in_sandbox(tasks: list, time_limit_s: float | None, build_time_limit_s: float,
+                         stream: tuple | None = None) -> list[dict]:
     """Run several cases one after the other in this thread's sandbox (one Dask task).
 
     A case that times out or crashes only restarts the sandbox; the rest of the chunk
     goes on.  Chunking amortises Dask's per-task cost over cases of a few milliseconds.
+    With ``stream = (ticket, chunk_id, keys)`` each outcome is also sent to the
+    coordinator as soon as it exists (:mod:`flapopt.batch.stream`).
     """
-    return [run_task_in_sandbox(task, time_limit_s, build_time_limit_s) for task in tasks]
+    out = []
+    for i, task in enumerate(tasks):
+        outcome = run_task_in_sandbox(task, time_limit_s, build_time_limit_s)
+        if stream is not None:
+            ticket, chunk_id, keys = stream
+            send(ticket, (chunk_id, keys[i], outcome))
+        out.append(outcome)
+    return out
 
 
 class DaskBackend:
@@ -166,7 +177,10 @@ class DaskBackend:
     and each new chunk takes at most ``1 / (2 × workers)`` of the cases not yet sent, so
     chunks shrink towards the end of a batch and the workers finish within about one
     case of each other (a fixed split would leave one worker running a long last chunk
-    alone).
+    alone).  Each outcome also comes back on its own as soon as it exists, over a
+    :class:`~flapopt.batch.stream.ResultChannel` beside Dask, so a batch killed in the
+    middle of a chunk keeps every case already finished; where the workers cannot reach
+    this machine, outcomes arrive with their chunk instead.
 
     Parameters
     ----------
@@ -218,7 +232,10 @@ class DaskBackend:
         self._target = target_task_s
         self._limits = (time_limit_s, build_time_limit_s)
         self._ac = as_completed()
-        self._futures: dict = {}
+        self._futures: dict = {}  # Dask key -> (chunk id, case keys)
+        self._open: dict = {}  # chunk id -> its case keys not yet delivered
+        self._channel = ResultChannel(
+            "127.0.0.1" if self._cluster is not None else local_address_towards(self._address))
         self._buffer: list = []
         self._ready: list = []
         self._case_time: float | None = None
@@ -230,8 +247,8 @@ class DaskBackend:
         self._remaining = n
 
     @property
-    def _sent(self) -> int:
-        return sum(len(keys) for keys in self._futures.values())
+    def _sent(self) -> int:  # cases in submitted tasks and not delivered yet
+        return sum(len(keys) for keys in self._open.values())
 
     @property
     def chunk(self) -> int:
@@ -273,17 +290,43 @@ class DaskBackend:
         while self._buffer:
             part, self._buffer = self._buffer[: self.chunk], self._buffer[self.chunk:]
             self._n += 1
+            keys = [k for k, _ in part]
             fut = self._client.submit(run_chunk_in_sandbox, [t for _, t in part], *self._limits,
+                                      stream=(self._channel.ticket, self._n, keys),
                                       key=f"flapopt-cases-{part[0][0]}-{self._n}", pure=False, retries=0)
-            self._futures[fut.key] = [k for k, _ in part]
+            self._futures[fut.key] = (self._n, keys)
+            self._open[self._n] = set(keys)
             self._ac.add(fut)
 
+    def _note_times(self, outcomes: list) -> None:
+        walls = [o["wall_time_s"] for o in outcomes if o.get("kind") == "result" and o.get("wall_time_s")]
+        if walls:
+            t = sum(walls) / len(walls)
+            self._case_time = t if self._case_time is None else 0.7 * self._case_time + 0.3 * t
+
     def next_result(self) -> tuple[str, dict]:
-        """Block until a case finishes and return ``(key, outcome)``."""
-        if not self._ready:
+        """Block until a case finishes and return ``(key, outcome)``.
+
+        Outcomes streamed by the workers come first; a finished chunk then supplies those of
+        its cases that were not streamed (or all of them, as crashed, if its task failed).
+        """
+        while not self._ready:
             self._flush()
+            try:
+                chunk, key, outcome = self._channel.inbox.get(timeout=0.0 if self._ac.has_ready() else 0.05)
+            except queue.Empty:
+                pass
+            else:
+                pending = self._open.get(chunk)
+                if pending is not None and key in pending:
+                    pending.discard(key)
+                    self._note_times([outcome])
+                    return key, outcome
+                continue
+            if not self._ac.has_ready():
+                continue
             fut = next(self._ac)
-            keys = self._futures.pop(fut.key)
+            chunk, keys = self._futures.pop(fut.key)
             try:
                 if fut.status == "finished":
                     outcomes = fut.result()
@@ -293,18 +336,18 @@ class DaskBackend:
                 outcomes = _lost(exc, len(keys))
             finally:
                 fut.release()
-            walls = [o["wall_time_s"] for o in outcomes if o.get("kind") == "result" and o.get("wall_time_s")]
-            if walls:
-                t = sum(walls) / len(walls)
-                self._case_time = t if self._case_time is None else 0.7 * self._case_time + 0.3 * t
-            self._ready.extend(zip(keys, outcomes, strict=True))
+            pending = self._open.pop(chunk)
+            rest = [(k, o) for k, o in zip(keys, outcomes, strict=True) if k in pending]
+            self._note_times([o for _, o in rest])
+            self._ready.extend(rest)
         return self._ready.pop(0)
 
     def close(self) -> None:
-        """Close the client (and the embedded cluster)."""
+        """Close the client (and the embedded cluster) and the result channel."""
         try:
             self._client.close()
         finally:
+            self._channel.close()
             if self._cluster is not None:
                 self._cluster.close()
 
