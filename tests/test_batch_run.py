@@ -300,3 +300,51 @@ def test_killed_dask_batch_keeps_the_cases_finished_inside_a_running_chunk(tmp_p
     rows = _by_case(store)
     assert sorted(r["params"]["a"] for r in rows.values()) == [1.0, 1.5]
     assert all(r["success"] for r in rows.values())
+
+
+def test_existing_dask_scheduler_runs_the_batch_and_streams_per_case(tmp_path):
+    """``--scheduler ADDRESS``: an existing cluster (started here), the same results as the local pool,
+    and the outcomes come back over the result channel (not only with their chunks)."""
+    from distributed import LocalCluster
+
+    from flapopt.batch.backends import DaskBackend
+
+    spec = write_spec(tmp_path, SMALL)
+    local = run_batch(spec, tmp_path / "local.sqlite", workers=1, progress=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        backend = DaskBackend(scheduler=cluster.scheduler_address, chunk=4)
+        try:
+            streamed = []
+            channel_get = backend._channel.inbox.get
+
+            def spy(*args, **kwargs):
+                item = channel_get(*args, **kwargs)
+                streamed.append(item[1])
+                return item
+
+            backend._channel.inbox.get = spy
+            summary = run_batch(spec, tmp_path / "remote.sqlite", backend=backend, progress=False)
+        finally:
+            backend.close()
+    assert summary.ran == local.ran == 12 and summary.failed == 0
+    assert "Dask scheduler" in summary.backend
+    a, b = _by_case(tmp_path / "local.sqlite"), _by_case(tmp_path / "remote.sqlite")
+    assert set(a) == set(b)
+    for h, ra in a.items():
+        assert (ra["objective"], ra["x"], ra["status"]) == (b[h]["objective"], b[h]["x"], b[h]["status"])
+    assert len(set(streamed)) == 12  # every case came back on its own
+
+
+def test_dask_batch_completes_when_the_workers_cannot_reach_the_result_channel(tmp_path):
+    """The chunk's return value is the fallback: with the channel closed every outcome still arrives."""
+    from flapopt.batch.backends import DaskBackend
+
+    spec = write_spec(tmp_path, SMALL)
+    backend = DaskBackend(local_workers=1, chunk=5)
+    try:
+        backend._channel.close()  # connections are refused from now on
+        summary = run_batch(spec, tmp_path / "fallback.sqlite", backend=backend, progress=False)
+    finally:
+        backend.close()
+    assert summary.ran == 12 and summary.failed == 0 and summary.duplicates == 0
+    assert backend._channel.inbox.empty()
