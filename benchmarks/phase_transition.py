@@ -7,8 +7,9 @@ of ``--repeats`` cold solves), Ipopt iterations, the optimal time, the final yaw
 independent re-simulation's final yaw rate. The paths, all in this run:
 
 * ``0.1``: flapopt at ``--baseline-commit`` (before issues 11-13; its own benchmark, run from a
-  ``git archive`` in a subprocess) - the baseline of issue 13's target (>= 3x faster). It solves
-  the problem as it was then (torque bound not imposed at t = 0; +0.09 % on the yaw-rate optimum);
+  ``git archive`` in a subprocess, once before and once after today's paths; the faster of the two
+  counts) - the baseline of issue 13's target (>= 3x faster). It solves the problem as it was then
+  (torque bound not imposed at t = 0; +0.09 % on the yaw-rate optimum);
 * ``expanded``: today's transcription, evaluated like 0.1 (the whole NLP in CasADi's SX VM),
   started from the quintic;
 * ``compiled``: compiled per-interval kernels, started from the quintic;
@@ -89,10 +90,18 @@ def main(argv=None) -> int:
     ref = PhaseTransitionProblem(TransitionSpec(kind="phase"), intervals=10)
     prof, T = ref.quintic_profile(ref.T_wb)
     limit = ref.evaluate_profile(prof, T)["peak_torque"]
+    # the baseline runs before and after today's paths; the faster of the two counts (load drifts over a
+    # run, and the faster baseline gives the smaller, conservative speed-up)
     base = baseline(a.baseline_commit, a.intervals, a.repeats) if a.baseline_commit else {"note": "skipped"}
-    rows = [dict(r, path="0.1", objective=None) for r in base.get("rows", [])]
-    rows += [run(kind, n, limit, a.repeats, path) for kind in ("yaw_rate", "phase") for n in a.intervals
-             for path in PATHS]
+    rows = [run(kind, n, limit, a.repeats, path) for kind in ("yaw_rate", "phase") for n in a.intervals
+            for path in PATHS]
+    after = baseline(a.baseline_commit, a.intervals, a.repeats) if base.get("rows") else {}
+    for r in base.get("rows", []):
+        r2 = next((x for x in after.get("rows", []) if x["kind"] == r["kind"] and x["intervals"] == r["intervals"]),
+                  None)
+        walls = [r["solve_wall_s_median"]] + ([r2["solve_wall_s_median"]] if r2 else [])
+        rows.insert(0, dict(r, path="0.1", objective=None, solve_wall_s_median=min(walls),
+                            baseline_walls_before_after_s=walls))
     ratios = {}
     for kind in ("yaw_rate", "phase"):
         for n in a.intervals:

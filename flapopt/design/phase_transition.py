@@ -354,14 +354,16 @@ class PhaseTransitionProblem:
             return {**out, "solution": None, "T": float("nan"), "start_phase": float("nan"),
                     "torque_max": float("nan"), "final_yaw_rate": float("nan"), "peak_torque": float("nan"),
                     "node_torque": np.zeros((0, 2))}
-        t, _ = sol.sample("phi_right")
-        x = np.stack([sol.sample(n)[1] for n in self.STATES], axis=1)
-        ts, _ = sol.sample("phi_right", "intervals")
-        xs = np.stack([sol.sample(n, "intervals")[1] for n in self.STATES], axis=1)
-        _, tau = sol.sample("actuator_torque")
-        _, u = sol.sample("phase_acceleration")
-        trajectories = {"t": t, "x": x, "u": u, "t_start": ts, "x_start": xs, "T": sol.T,
-                        "yaw_rate": sol.sample("yaw_rate")[1], "yaw_rate_start": sol.sample("yaw_rate", "intervals")[1]}
+        o = self.ocp
+        states = ca.vertcat(*[o.declared(n).symbol for n in self.STATES])
+        yaw = o.outputs["yaw_rate"][0]
+        # one evaluation per grid (states, yaw rate, torques, controls side by side)
+        t, on_nodes = sol.sample(ca.vertcat(states, yaw, o.outputs["actuator_torque"][0],
+                                            o.declared("phase_acceleration").symbol))
+        ts, on_ends = sol.sample(ca.vertcat(states, yaw), "intervals")
+        x, tau, u = on_nodes[:, :5], on_nodes[:, 6:8], on_nodes[:, 8:10]
+        trajectories = {"t": t, "x": x, "u": u, "t_start": ts, "x_start": on_ends[:, :5], "T": sol.T,
+                        "yaw_rate": on_nodes[:, 5], "yaw_rate_start": on_ends[:, 5]}
         return {**out, "solution": trajectories, "T": sol.T, "start_phase": sol.variables["start_phase"],
                 "torque_max": sol.variables["torque_max"], "final_yaw_rate": float(sol.value(self.ocp.at_tf(
                     self.ocp.outputs["yaw_rate"][0]))), "peak_torque": float(np.abs(tau).max()), "node_torque": tau}
