@@ -348,3 +348,17 @@ def test_dask_batch_completes_when_the_workers_cannot_reach_the_result_channel(t
         backend.close()
     assert summary.ran == 12 and summary.failed == 0 and summary.duplicates == 0
     assert backend._channel.inbox.empty()
+
+
+def test_dask_without_the_result_channel(tmp_path):
+    """``stream=False``: no listening socket; outcomes arrive per chunk."""
+    from flapopt.batch.backends import DaskBackend
+
+    spec = write_spec(tmp_path, SMALL)
+    backend = DaskBackend(local_workers=1, chunk=5, stream=False)
+    try:
+        assert backend._channel is None
+        summary = run_batch(spec, tmp_path / "chunks.sqlite", backend=backend, progress=False)
+    finally:
+        backend.close()
+    assert summary.ran == 12 and summary.failed == 0 and summary.duplicates == 0

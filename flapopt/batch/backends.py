@@ -195,13 +195,16 @@ class DaskBackend:
         Fixed number of cases per Dask task (default: adaptive, 1 to 64).
     target_task_s : float
         Wall time aimed at per Dask task by the adaptive chunking.
+    stream : bool
+        Send each outcome back over the result channel as soon as it exists (default); False:
+        outcomes arrive with their chunk only (no listening socket on this machine).
     """
 
     name = "dask"
 
     def __init__(self, *, scheduler: str | None = None, local_workers: int | None = None,
                  time_limit_s: float | None = None, build_time_limit_s: float = 600.0, chunk: int | None = None,
-                 target_task_s: float = 0.5) -> None:
+                 target_task_s: float = 0.5, stream: bool = True) -> None:
         import logging
 
         from distributed import Client, LocalCluster, as_completed
@@ -234,8 +237,10 @@ class DaskBackend:
         self._ac = as_completed()
         self._futures: dict = {}  # Dask key -> (chunk id, case keys)
         self._open: dict = {}  # chunk id -> its case keys not yet delivered
-        self._channel = ResultChannel(
-            "127.0.0.1" if self._cluster is not None else local_address_towards(self._address))
+        self._channel = None
+        if stream:
+            self._channel = ResultChannel(
+                "127.0.0.1" if self._cluster is not None else local_address_towards(self._address))
         self._buffer: list = []
         self._ready: list = []
         self._case_time: float | None = None
@@ -292,7 +297,7 @@ class DaskBackend:
             self._n += 1
             keys = [k for k, _ in part]
             fut = self._client.submit(run_chunk_in_sandbox, [t for _, t in part], *self._limits,
-                                      stream=(self._channel.ticket, self._n, keys),
+                                      stream=(self._channel.ticket, self._n, keys) if self._channel else None,
                                       key=f"flapopt-cases-{part[0][0]}-{self._n}", pure=False, retries=0)
             self._futures[fut.key] = (self._n, keys)
             self._open[self._n] = set(keys)
@@ -312,19 +317,20 @@ class DaskBackend:
         """
         while not self._ready:
             self._flush()
-            try:
-                chunk, key, outcome = self._channel.inbox.get(timeout=0.0 if self._ac.has_ready() else 0.05)
-            except queue.Empty:
-                pass
-            else:
-                pending = self._open.get(chunk)
-                if pending is not None and key in pending:
-                    pending.discard(key)
-                    self._note_times([outcome])
-                    return key, outcome
-                continue
-            if not self._ac.has_ready():
-                continue
+            if self._channel is not None:
+                try:
+                    chunk, key, outcome = self._channel.inbox.get(timeout=0.0 if self._ac.has_ready() else 0.05)
+                except queue.Empty:
+                    pass
+                else:
+                    pending = self._open.get(chunk)
+                    if pending is not None and key in pending:
+                        pending.discard(key)
+                        self._note_times([outcome])
+                        return key, outcome
+                    continue
+                if not self._ac.has_ready():
+                    continue
             fut = next(self._ac)
             chunk, keys = self._futures.pop(fut.key)
             try:
@@ -347,7 +353,8 @@ class DaskBackend:
         try:
             self._client.close()
         finally:
-            self._channel.close()
+            if self._channel is not None:
+                self._channel.close()
             if self._cluster is not None:
                 self._cluster.close()
 
