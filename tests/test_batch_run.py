@@ -362,3 +362,15 @@ def test_dask_without_the_result_channel(tmp_path):
     finally:
         backend.close()
     assert summary.ran == 12 and summary.failed == 0 and summary.duplicates == 0
+
+
+def test_dask_tasks_whose_cases_were_all_streamed_do_not_hold_slots():
+    """Regression: with every case of the out tasks streamed back, capacity must allow a new chunk
+    (else the runner sees nothing in flight and stops with cases left)."""
+    b = _bare_dask_backend(workers=1, case_time=0.1)
+    b._fixed_chunk = 4
+    b._futures = {"t0": (0, ["a", "b", "c", "d"]), "t1": (1, ["e", "f", "g", "h"])}
+    b._open = {0: {"d"}, 1: {"e", "f"}}
+    assert b.capacity == 3  # two tasks still working: no new chunk
+    b._open = {0: set(), 1: set()}  # everything streamed, return values not processed yet
+    assert b.capacity == 4

@@ -275,8 +275,15 @@ class DaskBackend:
     @property
     def capacity(self) -> int:
         """Cases the runner may have in flight now: those in submitted tasks plus one more chunk
-        while fewer than two tasks per worker thread are out."""
-        if len(self._futures) < 2 * self.workers:
+        while fewer than two tasks per worker thread are out.
+
+        A task counts as out while it has cases not yet delivered: one whose cases have all been
+        streamed back has finished its work (only its return value is still on the way), so it
+        must not hold a slot — else, with every case streamed, nothing would be in flight and
+        nothing could be sent.
+        """
+        busy = sum(1 for pending in self._open.values() if pending)
+        if busy < 2 * self.workers:
             return self._sent + self.chunk
         return self._sent + len(self._buffer)
 
