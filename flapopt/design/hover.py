@@ -321,7 +321,7 @@ class HoverProblem:
 
     def solve(self, start=None, *, parameters: dict | None = None, natural_frequency: float | None = None,
               warm: Solution | None = None, max_iter: int | None = None, bounds: dict | None = None,
-              recheck: bool = False) -> Solution:
+              recheck: bool = False, solver: str = "ipopt") -> Solution:
         """One solve.
 
         Parameters
@@ -335,6 +335,9 @@ class HoverProblem:
             Primal–dual warm start from a solution of this problem.
         recheck : bool
             Add the time-domain re-evaluation check (``checks["time_domain"]``).
+        solver : {"ipopt", "fatrop"}
+            ``"fatrop"``: the stage-wise form and fatrop (:mod:`flapopt.ocp.stagewise`; 1.3–1.6× faster
+            cold solves here, primal start only — see ``docs/performance.md``).
         """
         pars = self.parameters(**(parameters or {}))
         fix = None
@@ -349,7 +352,8 @@ class HoverProblem:
             fix = {"natural_frequency": natural_frequency}
         if start is None and warm is None:
             start = self.start(parameters=pars)
-        sol = self.nlp.solve(parameters=pars, guess=start, warm=warm, max_iter=max_iter, fix=fix, bounds=bounds)
+        sol = self.nlp.solve(parameters=pars, guess=start, warm=warm, max_iter=max_iter, fix=fix, bounds=bounds,
+                             solver=solver)
         if sol.converged:
             sol.summary["power_rms_W"] = self.power_rms_nlp(sol)
             if "natural_frequency" in sol.variables:

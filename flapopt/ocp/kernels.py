@@ -114,6 +114,7 @@ class Kernels:
         self.K_jac = ca.Function("flapopt_kernel_jac", ins, ca.cse([g, nzs(Jg), f, ca.densify(gf)]))
         self.K_grad = ca.Function("flapopt_kernel_grad", ins, ca.cse([f, ca.densify(gf)]))
         self.K_hess = ca.Function("flapopt_kernel_hess", [*ins, sig, lam], ca.cse([nzs(H)]))
+        self.sx_eval = self.K_eval  # the SX original, for derived libraries (flapopt.ocp.stagewise)
 
     # -- C code, compiled once per structure -------------------------------------------------
     def key(self) -> str:
@@ -121,28 +122,11 @@ class Kernels:
         return hashlib.sha256((text + ca.__version__ + " ".join(FLAGS)).encode()).hexdigest()[:24]
 
     def _compile(self):
-        lib = cache_dir() / f"kernels_{self.key()}.so"
-        if not lib.exists():
-            cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-            if cc is None:
-                raise CompilerUnavailable("compiled kernels need a C compiler (cc or gcc) on PATH; none found")
-            with tempfile.TemporaryDirectory() as tmp:
-                cg = ca.CodeGenerator("flapopt_kernels.c", {"with_header": False})
-                for f in (self.K_eval, self.K_jac, self.K_grad, self.K_hess):
-                    cg.add(f)
-                # CasADi's own set-up (multipliers of the final point) differentiates the evaluation kernel
-                # once: give the external its Jacobian under the name CasADi looks for ("jac_" + name)
-                cg.add(self.K_eval.jacobian())
-                cg.generate(tmp + os.sep)
-                part = lib.with_suffix(f".{os.getpid()}.part")
-                res = subprocess.run([cc, "-fPIC", "-shared", *FLAGS, os.path.join(tmp, "flapopt_kernels.c"),
-                                      "-o", str(part)], capture_output=True, text=True)
-                if res.returncode != 0:
-                    raise CompilerUnavailable(f"the C compiler failed ({cc}): {res.stderr.strip()[:300]}")
-                os.replace(part, lib)  # atomic: concurrent builds never load a half-written library
-        self.library = str(lib)
-        self.K_eval, self.K_jac, self.K_grad, self.K_hess = (
-            ca.external(f.name(), self.library) for f in (self.K_eval, self.K_jac, self.K_grad, self.K_hess))
+        # CasADi's own set-up (multipliers of the final point) differentiates the evaluation kernel
+        # once: give the external its Jacobian under the name CasADi looks for ("jac_" + name)
+        fs = (self.K_eval, self.K_jac, self.K_grad, self.K_hess)
+        self.library = compile_library([*fs, self.K_eval.jacobian()], f"kernels_{self.key()}")
+        self.K_eval, self.K_jac, self.K_grad, self.K_hess = (ca.external(f.name(), self.library) for f in fs)
 
     # -- scatter of the interval nonzeros into the NLP's matrices ----------------------------------
     def _assembly(self):
@@ -206,6 +190,29 @@ class Kernels:
         Z, C, s, n = self.stage_inputs(w, c)
         Hnz = self.K_hess.map(N, "serial")(Z, C, s, n, ca.repmat(sigma, 1, N), ca.reshape(lam_stage, self.ngl, N))
         return self.H_stage(ca.vec(Hnz))
+
+
+def compile_library(functions, stem: str) -> str:
+    """C of ``functions`` compiled into ``cache_dir()/stem.so`` (once: later calls find the file); the path.
+
+    Raises :class:`~flapopt.errors.CompilerUnavailable` without a working C compiler."""
+    lib = cache_dir() / f"{stem}.so"
+    if not lib.exists():
+        cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+        if cc is None:
+            raise CompilerUnavailable("compiled kernels need a C compiler (cc or gcc) on PATH; none found")
+        with tempfile.TemporaryDirectory() as tmp:
+            cg = ca.CodeGenerator("flapopt_kernels.c", {"with_header": False})
+            for f in functions:
+                cg.add(f)
+            cg.generate(tmp + os.sep)
+            part = lib.with_suffix(f".{os.getpid()}.part")
+            res = subprocess.run([cc, "-fPIC", "-shared", *FLAGS, os.path.join(tmp, "flapopt_kernels.c"),
+                                  "-o", str(part)], capture_output=True, text=True)
+            if res.returncode != 0:
+                raise CompilerUnavailable(f"the C compiler failed ({cc}): {res.stderr.strip()[:300]}")
+            os.replace(part, lib)  # atomic: concurrent builds never load a half-written library
+    return str(lib)
 
 
 class _scatter:

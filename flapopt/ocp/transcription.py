@@ -42,6 +42,7 @@ IPOPT_DEFAULTS = {
     "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
     "ipopt.acceptable_tol": 1e-7, "ipopt.max_iter": 500, "ipopt.mu_strategy": "adaptive",
 }
+SOLVERS = ("ipopt", "fatrop")
 WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                       "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6}
 
@@ -419,7 +420,8 @@ class Collocation:
     # solve
     # ------------------------------------------------------------------------------------
     def solve(self, *, parameters: dict | None = None, guess=None, warm: Solution | None = None,
-              bounds: dict | None = None, fix: dict | None = None, max_iter: int | None = None) -> Solution:
+              bounds: dict | None = None, fix: dict | None = None, max_iter: int | None = None,
+              solver: str = "ipopt") -> Solution:
         """Solve once.
 
         Parameters
@@ -438,13 +440,19 @@ class Collocation:
         fix : dict, optional
             name -> value: variables fixed for this solve (bounds lower = upper = value).
         max_iter : int, optional
-            Ipopt iteration limit for this solve.
+            Iteration limit for this solve.
+        solver : {"ipopt", "fatrop"}
+            ``"fatrop"``: the same NLP lifted to stage-wise form (:mod:`flapopt.ocp.stagewise`) and
+            solved by fatrop (kernel modes only; primal start only — ``warm`` contributes its
+            primal vector); the Solution is of this NLP either way.
 
         Returns
         -------
         Solution
             Always — a failed solve is a Solution with ``converged=False`` and its status.
         """
+        if solver not in SOLVERS:
+            raise InputError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
         c = self.parameter_vector(parameters)
         bnd = dict(bounds or {})
         for nm, val in (fix or {}).items():
@@ -459,6 +467,9 @@ class Collocation:
         else:
             w0 = self._guess_vector(guess, parameters)
         w0 = self._feasible_start(w0, lbw, ubw, c)
+        if solver == "fatrop":
+            return self.stagewise().solve(w0, c, lbw, ubw, int(self.options["ipopt.max_iter"]) if max_iter is None
+                                          else int(max_iter))
         if max_iter is not None and int(max_iter) == int(self.options["ipopt.max_iter"]):
             max_iter = None
         key = (warm is not None, None if max_iter is None else int(max_iter))
@@ -476,6 +487,15 @@ class Collocation:
             return Solution.failed(self, f"exception: {exc}", c, w0)
         elapsed = time.perf_counter() - t0
         return Solution.from_nlp(self, sol, stats, c, lbw, ubw, elapsed)
+
+    def stagewise(self):
+        """The stage-wise form of this NLP for fatrop (:class:`flapopt.ocp.stagewise.StagewiseForm`),
+        built on first use."""
+        if getattr(self, "_stagewise", None) is None:
+            from flapopt.ocp.stagewise import StagewiseForm  # built only when fatrop is asked for
+
+            self._stagewise = StagewiseForm(self)
+        return self._stagewise
 
     def evaluate(self, w: np.ndarray, *, parameters: dict | None = None) -> Solution:
         """The collocated trajectory of a start vector, *without optimising*: the states of ``w`` solved

@@ -1,0 +1,404 @@
+"""The collocation NLP in stage-wise form, solved by fatrop (the structure-exploiting interior point
+solver that ships with CasADi).
+
+fatrop needs an optimal-control structure: variables ordered ``s_0, u_0, s_1, u_1, …, s_N``,
+and per stage first the gap-closing rows ``s_{k+1} − F_k(s_k, u_k) = 0`` (coefficient exactly +1
+on ``s_{k+1}``), then the stage's own rows, which may involve ``s_k`` and ``u_k`` only; the
+Lagrangian Hessian must be block-diagonal by stage. :class:`~flapopt.ocp.Collocation`'s NLP is
+almost that; what couples distant stages is lifted here into carried copies:
+
+* stage state ``s_k = (x_k, v_k, a_k, x0_k, u0_k)`` (``x0``, ``u0``: copies of the start state
+  and control, ``k ≥ 1``) and ``s_N`` additionally ``uf_N`` (the end control); the stage
+  control ``u_k = (X_k, U_k)`` (collocation states and controls of interval k);
+* gap rows: ``x_{k+1} − Σ D_r X_kr`` (the kernel's continuity row with its sign flipped),
+  ``v_{k+1} − v_k`` (the statics links), ``a_{k+1} − a_k − ∫_k L / I_s`` (the kernel's
+  accumulator row divided by N — by division, so the coefficient of ``a_{k+1}`` is exactly 1),
+  and the copy chains; stage rows: the collocation defects and path constraints of interval k
+  (and at stage 0 the path constraints at t₀); stage N: the point constraints (integrals, boundary
+  values, statics — evaluated on the copies), the periodicity ``x_N − x0_N`` and the objective's
+  point part;
+* bounds only on the primary variables (the copies are free), so no bound is duplicated.
+
+The interval rows come from the same kernels (compiled or interpreted) as the Ipopt NLP, scattered
+into the stage-wise order: the same equations and exact derivatives, other variables. A solution is
+mapped back to the Collocation's own vector, multipliers included — ``λ`` of the original
+statics links is ``μ_k − μ_{N−1}`` of the lifted ones (the lifted chain carries the point
+constraints' sensitivity to the end), every other row keeps its multiplier up to its sign or
+scale — so a fatrop solution warm-starts Ipopt like any other.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+
+import casadi as ca
+import numpy as np
+
+from flapopt.errors import InputError
+from flapopt.ocp.kernels import FLAGS, _scatter, compile_library
+from flapopt.ocp.solution import Solution
+
+FATROP_DEFAULTS = {"print_level": 0, "tol": 1e-10, "max_iter": 500}
+
+
+def available() -> bool:
+    """Whether this CasADi build has the fatrop plugin."""
+    return bool(ca.has_nlpsol("fatrop"))
+
+
+class StagewiseForm:
+    """The stage-wise lifting of one :class:`~flapopt.ocp.Collocation` and its fatrop solvers.
+
+    Parameters
+    ----------
+    nlp : Collocation
+        Built with kernels (``kernels="compiled"`` or ``"interpreted"``); path constraints must
+        not refer to point values (integrals, boundary values).
+    """
+
+    def __init__(self, nlp):
+        if not available():
+            raise InputError("solver='fatrop' needs a CasADi build with the fatrop plugin (casadi >= 3.6.4)")
+        if nlp.kernels is None:
+            raise InputError(f"solver='fatrop' needs kernels='compiled' or 'interpreted' (this NLP is {nlp.mode!r})")
+        if nlp.nx == 0:
+            raise InputError("solver='fatrop' needs at least one state")
+        self.nlp = nlp
+        t0 = time.perf_counter()
+        self._layout()
+        self._rows()
+        self._functions()
+        self._solvers = {}
+        self.build_time = time.perf_counter() - t0
+
+    # -- variables ------------------------------------------------------------------------------
+    def _layout(self):
+        nlp = self.nlp
+        N, d = nlp.N, nlp.scheme.degree
+        nx, nu, nv, nA = nlp.nx, nlp.nu, nlp.nv, nlp.nA
+        idx = nlp.idx
+        off = 0
+        zmap, primary_of = [], []  # z -> w index (-1: computed), and whether z is the primary entry
+
+        def take(n, widx=None, primary=False):
+            nonlocal off
+            out = np.arange(off, off + n)
+            off += n
+            zmap.extend(list(widx) if widx is not None else [-1] * n)
+            primary_of.extend([primary] * n)
+            return out
+
+        self.st, self.nxs, self.nus = [], [], []
+        for k in range(N + 1):
+            start = off
+            last = k == N
+            xw = idx["xk"][:, k]
+            s = {"x": take(nx, xw, primary=not (last and nlp.periodic)),
+                 "v": take(nv, idx["v"][:, min(k, N - 1)], primary=not last),
+                 "a": take(nA, idx["a"][:, k], primary=True)}
+            if k >= 1:
+                s["x0"] = take(nx, idx["xk"][:, 0])
+                s["u0"] = take(nu)
+            if last:
+                s["uf"] = take(nu)
+            self.nxs.append(off - start)
+            start = off
+            if not last:
+                s["X"] = take(nx * d, idx["X"][:, k * d:(k + 1) * d].ravel(order="F"), primary=True)
+                s["U"] = take(nu * d, idx["U"][:, k * d:(k + 1) * d].ravel(order="F"), primary=True)
+            self.nus.append(off - start)
+            self.st.append(s)
+        self.nz = off
+        self.zmap = np.asarray(zmap, int)
+        prim = np.asarray(primary_of, bool)
+        self.primary = np.full(nlp.nw, -1, int)  # w index -> its primary z entry
+        self.primary[self.zmap[prim]] = np.flatnonzero(prim)
+        if np.any(self.primary < 0):
+            raise AssertionError("stage-wise layout leaves a Collocation variable unmapped")
+        self.bounded = prim.copy()  # copies are free; only v_0 of the statics carries the bounds
+        for k in range(1, N):
+            self.bounded[self.st[k]["v"]] = False
+        # the local variables of the interval kernels, in z
+        ker = nlp.kernels
+        cols = []
+        for k in range(N):
+            a, b = self.st[k], self.st[k + 1]
+            cols.append(np.concatenate([a["x"], a["v"], a["a"], a["X"], a["U"], b["x"], b["a"]]))
+        self.gather = np.stack(cols, axis=1)
+        assert self.gather.shape[0] == ker.nzl
+
+    # -- rows -------------------------------------------------------------------------------------
+    def _rows(self):
+        """Row order (stage by stage, gap rows first) and where each kernel row and rest row goes."""
+        nlp = self.nlp
+        N, d = nlp.N, nlp.scheme.degree
+        nx, nu, nv, nA = nlp.nx, nlp.nu, nlp.nv, nlp.nA
+        m = nx * d
+        n_path = nlp._path_bounds[0].size * d
+        ngl = nlp.kernels.ngl
+        assert ngl == m + nx + nA + n_path
+        # the kernel's local rows: defects (m), continuity xend − x_{k+1} (nx), accumulators ×N (nA), path
+        self.div_rows = np.r_[np.ones(m), -np.ones(nx), np.full(nA, float(N)), np.ones(n_path)]
+        self.kernel_row = np.full((ngl, N), -1, int)
+        self.rest_specs = []  # (kind, k, size) in row order, for the rest function
+        row = 0
+        self.ngs = []
+        self.link_rows = np.zeros((nv, N), int)
+        lo, hi = [], []
+        plo, phi = nlp._path_bounds
+
+        def rest(kind, k, size, lower=None, upper=None):
+            nonlocal row
+            self.rest_specs.append((kind, k, size, row))
+            lo.append(np.zeros(size) if lower is None else lower)
+            hi.append(np.zeros(size) if upper is None else upper)
+            row += size
+
+        def kernel(local, k, lower=None, upper=None):
+            nonlocal row
+            self.kernel_row[local, k] = row + np.arange(local.size)
+            lo.append(np.zeros(local.size) if lower is None else lower)
+            hi.append(np.zeros(local.size) if upper is None else upper)
+            row += local.size
+
+        self._ends = self._end_blocks()
+        for k in range(N):
+            start = row
+            kernel(np.arange(m, m + nx), k)  # x_{k+1}
+            self.link_rows[:, k] = row + np.arange(nv)
+            rest("link", k, nv)  # v_{k+1}
+            kernel(np.arange(m + nx, m + nx + nA), k)  # a_{k+1}
+            rest("x0", k, nx)
+            rest("u0", k, nu)
+            if k == N - 1:
+                rest("uf", k, nu)
+            assert row - start == self.nxs[k + 1]
+            start = row
+            kernel(np.arange(m), k)
+            kernel(np.arange(m + nx + nA, ngl), k, np.tile(plo, d), np.tile(phi, d))
+            if k == 0:
+                for label, kind, size, blo, bhi in self._ends:
+                    if label == "t0":
+                        rest(f"end:{kind}:t0", 0, size, blo, bhi)
+            self.ngs.append(row - start)
+        start = row
+        for label, kind, size, blo, bhi in self._ends:
+            if label == "tf":
+                rest(f"end:{kind}:tf", N, size, blo, bhi)
+        pts = nlp._point_constraints
+        if pts:
+            size = int(sum(c.lower.size for c in pts))
+            rest("point", N, size, np.concatenate([c.lower for c in pts]), np.concatenate([c.upper for c in pts]))
+        if nlp.periodic:
+            rest("periodic", N, nx)
+        self.ngs.append(row - start)
+        self.ng = row
+        self.lbg, self.ubg = np.concatenate(lo), np.concatenate(hi)
+
+    def _end_blocks(self):
+        """The Collocation's rows at the horizon ends (label, kind, size, lower, upper), in its order."""
+        nlp = self.nlp
+        out = []
+        plo, phi = nlp._path_bounds
+        clo, chi = nlp._declared_bounds("control") if nlp.nu else (np.zeros(0), np.zeros(0))
+        fin = np.isfinite(clo) | np.isfinite(chi)
+        for label, kind, size in nlp._end_rows:
+            if kind == "path":
+                out.append((label, kind, size, plo, phi))
+            else:
+                out.append((label, kind, size, clo[fin], chi[fin]))
+        return out
+
+    # -- functions ----------------------------------------------------------------------------------
+    def _rest_function(self):
+        """The rows that are not interval kernels (links, copies, ends, points, periodicity) and the
+        objective's point part, as one SX function of (z, c)."""
+        nlp, o, sch = self.nlp, self.nlp.ocp, self.nlp.scheme
+        N, d, nu = nlp.N, sch.degree, nlp.nu
+        z, c = ca.SX.sym("z", self.nz), ca.SX.sym("c", nlp.nc)
+        S = lambda k, key: z[self.st[k][key].tolist()] if self.st[k][key].size else ca.SX(0, 1)  # noqa: E731
+        cas, cb1 = ca.DM(sch.control_at_start), ca.DM(sch.control_basis(1.0)[0])
+
+        def U(k):
+            return ca.reshape(S(k, "U"), nu, d) if nu else ca.SX(0, d)
+
+        u0_0 = ca.mtimes(U(0), cas) if nu else ca.SX(0, 1)
+        _, _, _, vsym, csym = nlp._substitutions()
+        Tf = ca.Function("T", [vsym, csym], [o.T])
+        lift_pos = {k: j for j, k in enumerate(nlp.lifted)}
+
+        def points_at(k_v, x0, u0, xf, uf, aN):
+            v = S(k_v, "v") * nlp.vs if nlp.nv else ca.SX(0, 1)
+            T = Tf(v, c)
+            ts = nlp.grid_offset * T / N
+            I_lift = aN * nlp.Is if nlp.nA else ca.SX(0, 1)
+            I_z = ca.vertcat(*[I_lift[lift_pos[k]] if k in lift_pos else ca.SX(0.0) for k in range(nlp.nI)]) \
+                if nlp.nI else ca.SX(0, 1)
+            b0 = nlp._boundary_vector(x0 * nlp.xs, u0 * nlp.us)
+            bf = nlp._boundary_vector(xf * nlp.xs, uf * nlp.us)
+            return v, T, ts, (v, c, I_z, b0, bf, ts, ts + T)
+
+        rows = []
+        for kind, k, _size, _row in self.rest_specs:
+            if kind == "link":
+                rows.append(S(k + 1, "v") - S(k, "v"))
+            elif kind == "x0":
+                rows.append(S(k + 1, "x0") - (S(0, "x") if k == 0 else S(k, "x0")))
+            elif kind == "u0":
+                rows.append(S(k + 1, "u0") - (u0_0 if k == 0 else S(k, "u0")))
+            elif kind == "uf":
+                rows.append(S(N, "uf") - (ca.mtimes(U(N - 1), cb1) if nu else ca.SX(0, 1)))
+            elif kind == "periodic":
+                rows.append(S(N, "x") - S(N, "x0"))
+            elif kind.startswith("end:"):
+                _, what, label = kind.split(":")
+                if label == "t0":
+                    v, T, ts, _ = points_at(0, S(0, "x"), u0_0, S(0, "x"), u0_0, S(0, "a"))
+                    te, xe, ue = ts, S(0, "x") * nlp.xs, u0_0 * nlp.us
+                else:
+                    v, T, ts, _ = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "x"), S(N, "uf"), S(N, "a"))
+                    te, xe, ue = ts + T, S(N, "x") * nlp.xs, S(N, "uf") * nlp.us
+                if what == "path":
+                    rows.append(nlp._f_pointwise(te, xe, ue, v, c, ca.DM.zeros(nlp.nz))[2])
+                else:
+                    clo, chi = nlp._declared_bounds("control")
+                    fin = np.isfinite(clo) | np.isfinite(chi)
+                    rows.append(ue[np.flatnonzero(fin).tolist()])
+            elif kind == "point":
+                _, _, _, pv = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "x"), S(N, "uf"), S(N, "a"))
+                pargs = [vsym, csym, *nlp._point_symbols()]
+                rows.append(ca.Function("point_g", pargs, [ca.vertcat(*[p.expr for p in nlp._point_constraints])])(*pv))
+        _, _, _, pv = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "x"), S(N, "uf"), S(N, "a"))
+        pargs = [vsym, csym, *nlp._point_symbols()]
+        J = ca.densify(ca.Function("objective_rest", pargs, [nlp._objective_rest])(*pv))
+        g = ca.vertcat(*rows) if rows else ca.SX(0, 1)
+        self.n_rest = int(g.numel())
+        self.R = ca.Function("rest", [z, c], [g, J])
+        rest_rows = np.concatenate([r + np.arange(s) for _, _, s, r in self.rest_specs]) if self.rest_specs \
+            else np.zeros(0, int)
+        self.P_rest = ca.DM(ca.Sparsity.triplet(self.ng, self.n_rest, rest_rows.tolist(), list(range(self.n_rest))),
+                            np.ones(self.n_rest))
+
+    def _kernel(self):
+        """The interval evaluation kernel with every derivative CasADi's AD asks for, so fatrop gets
+        exact first and second derivatives from compiled code: the kernel, its Jacobian, its reverse
+        derivative and that one's Jacobian (CasADi finds them in the library by name)."""
+        ker = self.nlp.kernels
+        F = ker.sx_eval
+        if ker.mode != "compiled":
+            return F  # SX: CasADi differentiates it itself (interpreted)
+        # derivatives only with respect to the interval's variables z (not c, s, N): fewer Jacobian blocks
+        diff = {"is_diff_in": [True] + [False] * (F.n_in() - 1)}
+        G = ca.Function("flapopt_stagewise_eval", F.sx_in(), F.call(F.sx_in()), F.name_in(), F.name_out(), diff)
+        key = hashlib.sha256((G.serialize() + ca.__version__ + " ".join(FLAGS)).encode()).hexdigest()[:24]
+        A = G.reverse(1)
+        lib = compile_library([G, G.jacobian(), A, A.jacobian()], f"stagewise_{key}")
+        return ca.external(G.name(), lib, diff)
+
+    def _functions(self):
+        nlp, ker = self.nlp, self.nlp.kernels
+        N = nlp.N
+        self._rest_function()
+        K = self._kernel()
+        z, c = ca.MX.sym("z", self.nz), ca.MX.sym("c", nlp.nc)
+        Zl = ca.reshape(z[self.gather.ravel(order="F").tolist()], ker.nzl, N)
+        ins = (Zl, ca.repmat(c, 1, N), ca.DM(np.arange(N) + nlp.grid_offset).T, ca.DM(float(N)))
+        krow = self.kernel_row.ravel(order="F")
+        # divided, not multiplied: N / N is exactly 1, the coefficient fatrop requires on s_{k+1}
+        div_g = ca.DM(np.tile(self.div_rows, N))
+        Sg = _scatter(self.ng, 1, krow, np.zeros(krow.size, int))
+        g_r, J_r = self.R(z, c)
+        g_loc, f_loc = K.map(N, "serial")(*ins)
+        g = ca.densify(Sg(ca.vec(g_loc) / div_g)) + ca.mtimes(self.P_rest, g_r)
+        self.problem = {"x": z, "p": c, "f": ca.sum2(f_loc) + J_r, "g": g}
+        self._g_orig = ca.Function("g_orig", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]])
+
+    def solver(self, max_iter: int | None = None, options: dict | None = None):
+        """A fatrop solver of the stage-wise NLP (one per iteration limit; built on first use)."""
+        key = (max_iter, tuple(sorted((options or {}).items())))
+        if key not in self._solvers:
+            fat = {**FATROP_DEFAULTS, **(options or {})}
+            if max_iter is not None:
+                fat["max_iter"] = int(max_iter)
+            opts = {"structure_detection": "manual", "N": self.nlp.N, "nx": self.nxs, "nu": self.nus, "ng": self.ngs,
+                    "fatrop": fat, "print_time": False, "calc_lam_p": False}
+            self._solvers[key] = ca.nlpsol("fatrop", "fatrop", self.problem, opts)
+        return self._solvers[key]
+
+    # -- maps between the two vectors -------------------------------------------------------------
+    def lift(self, w: np.ndarray) -> np.ndarray:
+        """z of a Collocation vector w (copies filled in consistently)."""
+        nlp, sch = self.nlp, self.nlp.scheme
+        w = np.asarray(w, float)
+        z = np.zeros(self.nz)
+        m = self.zmap >= 0
+        z[m] = w[self.zmap[m]]
+        if nlp.nu:
+            d = sch.degree
+            U0 = z[self.st[0]["U"]].reshape(d, nlp.nu).T
+            UN = z[self.st[nlp.N - 1]["U"]].reshape(d, nlp.nu).T
+            for k in range(1, nlp.N + 1):
+                z[self.st[k]["u0"]] = U0 @ sch.control_at_start
+            z[self.st[nlp.N]["uf"]] = UN @ sch.control_basis(1.0)[0]
+        return z
+
+    def bounds(self, lbw: np.ndarray, ubw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lbz, ubz = np.full(self.nz, -np.inf), np.full(self.nz, np.inf)
+        b = self.bounded
+        lbz[b], ubz[b] = lbw[self.zmap[b]], ubw[self.zmap[b]]
+        return lbz, ubz
+
+    def multipliers(self, lam_z: np.ndarray, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lam_x, lam_g) of the Collocation NLP from the stage-wise multipliers (see module docstring)."""
+        nlp = self.nlp
+        N, nv = nlp.N, nlp.nv
+        lam_x = np.asarray(lam_z, float)[self.primary]
+        lam_x[~self.bounded[self.primary]] = 0.0
+        mu = np.asarray(mu, float)
+        lam_g = np.zeros(nlp.ng)
+        n_st = N * nlp.kernels.ngl
+        lam_g[:n_st] = (mu[self.kernel_row] / self.div_rows[:, None]).ravel(order="F")
+        r = n_st
+        if nlp._n_links:
+            links = mu[self.link_rows[:, :N - 1]] - mu[self.link_rows[:, N - 1:N]]
+            lam_g[r:r + nv * (N - 1)] = links.ravel(order="F")
+            r += nv * (N - 1)
+        by_kind = {kind: row for kind, _, _, row in self.rest_specs}
+        for label, kind, size in nlp._end_rows:
+            src = by_kind[f"end:{kind}:{label}"]
+            lam_g[r:r + size] = mu[src:src + size]
+            r += size
+        if nlp._point_constraints:
+            src = by_kind["point"]
+            size = nlp.ng - r
+            lam_g[r:] = mu[src:src + size]
+        return lam_x, lam_g
+
+    # -- one solve ------------------------------------------------------------------------------
+    def solve(self, w0, c, lbw, ubw, max_iter: int | None = None) -> Solution:
+        """Solve from the Collocation start vector ``w0``; a Solution of the Collocation NLP."""
+        nlp = self.nlp
+        solver = self.solver(max_iter)
+        lbz, ubz = self.bounds(lbw, ubw)
+        z0 = np.clip(self.lift(w0), lbz, ubz)
+        t0 = time.perf_counter()
+        try:
+            sol = solver(x0=z0, p=c, lbx=lbz, ubx=ubz, lbg=self.lbg, ubg=self.ubg)
+            stats = solver.stats()
+        except RuntimeError as exc:  # a failed solve is a result, never a crash
+            return Solution.failed(nlp, f"exception: {exc}", c, w0)
+        elapsed = time.perf_counter() - t0
+        z = np.asarray(sol["x"], float).ravel()
+        w = z[self.primary]
+        lam_x, lam_g = self.multipliers(np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+        g = np.asarray(self._g_orig(w, c), float).ravel()
+        st = {k: v for k, v in stats.items() if k.startswith("t_wall_")}
+        st["iter_count"] = int(stats.get("iter_count", 0))
+        st["return_status"] = "Solve_Succeeded" if stats.get("success") else \
+            f"fatrop: {stats.get('unified_return_status', stats.get('return_status'))}"
+        st["success"] = bool(stats.get("success"))
+        out = Solution.from_nlp(nlp, {"x": w, "lam_x": lam_x, "lam_g": lam_g, "f": float(sol["f"]), "g": g},
+                                st, c, lbw, ubw, elapsed)
+        out.stats["solver"] = "fatrop"
+        return out
