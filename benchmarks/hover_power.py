@@ -12,6 +12,9 @@ measured in this run count (absolute times on shared machines vary 2–4× betwe
 * the two scipy baselines: SLSQP with finite differences on a harmonic-balance periodic solution
   (Fourier collocation, M = 64), and the seed's method (SLSQP over 50-wingbeat time marching; slow:
   ``--seed-starts``);
+* ``fatrop``: the same compiled kernels, the NLP lifted to stage-wise form and solved by fatrop
+  (:mod:`flapopt.ocp.stagewise`; other iterates, so a few starts end in other local optima —
+  counted), and the global search with its ω₁-free solves on fatrop;
 * the first use of compiled kernels in an empty cache (the compile), a warm-started ω₁ sweep, the
   20-start global search, the README main job (``problems/hover_power.py``) against the same script
   at ``--baseline-commit`` (flapopt before issue 11–13, extracted with ``git archive``), and the
@@ -150,16 +153,16 @@ def _common_starts(hp, n, seed=1):
     return out
 
 
-def _path(mode: str, starts: list, *, repeats: int = 2) -> dict:
+def _path(mode: str, starts: list, *, repeats: int = 2, solver: str = "ipopt", hp=None) -> dict:
     t0 = time.perf_counter()
-    hp = HoverProblem(ipopt_options={"ipopt.max_iter": 150}, kernels=mode)
+    hp = hp or HoverProblem(ipopt_options={"ipopt.max_iter": 150}, kernels=mode)
     build = time.perf_counter() - t0
     w0s = [hp.start(**P) for P in starts]
     for w in w0s[:2]:
-        hp.solve(w)  # warm-up of lazily created pieces
+        hp.solve(w, solver=solver)  # warm-up of lazily created pieces
     best = None
     for _ in range(repeats):
-        sols = [hp.solve(w) for w in w0s]
+        sols = [hp.solve(w, solver=solver) for w in w0s]
         times = [s.timings["solve_s"] for s in sols]
         if best is None or statistics.median(times) < statistics.median(best[0]):
             best = (times, sols)
@@ -249,11 +252,15 @@ def main():
             starts = _common_starts(HoverProblem(kernels="interpreted"), args.starts)
         paths[mode] = _path(mode, starts)
     hp = paths["compiled"]["problem"]
+    # the same compiled kernels, the stage-wise form solved by fatrop (flapopt.ocp.stagewise)
+    paths["fatrop"] = _path("compiled", starts, solver="fatrop", hp=hp)
+    paths["fatrop"]["build_s"] = hp.nlp.stagewise().build_time
     base = paths["expanded"]
     for mode, r in paths.items():
         objs = np.array([np.nan if o is None else o for o in r["objectives"]])
         ref = np.array([np.nan if o is None else o for o in base["objectives"]])
         r["max_objective_deviation_vs_expanded"] = float(np.nanmax(np.abs(objs / ref - 1)))
+        r["starts_at_the_expanded_optimum"] = int(np.sum(np.abs(objs / ref - 1) <= 1e-8))
         r["same_floquet_verdicts"] = r["floquet_stable"] == base["floquet_stable"]
         report[f"flapopt_{mode}"] = {k: v for k, v in r.items() if k != "problem"}
     cold = paths["compiled"]["cold_solve_s_median"]
@@ -262,12 +269,21 @@ def main():
     t0 = time.perf_counter()
     search = global_search(hp, starts=20, seed=0)
     t_search = time.perf_counter() - t0
+    global_search(hp, starts=20, seed=0, solver="fatrop")
+    t0 = time.perf_counter()
+    search_f = global_search(hp, starts=20, seed=0, solver="fatrop")
+    t_search_f = time.perf_counter() - t0
     sweep = sweep_natural_frequency(hp, search.best, np.geomspace(60, 200, 20))
     warm = statistics.median(r["solve_s"] for r in sweep if r["success"])
     report["flapopt_compiled"].update({"warm_sweep_s_per_point_median": warm, "global_search_20_starts_s": t_search,
                                        "global_search_starts_run": search.starts,
                                        "best_objective": search.best.objective,
                                        "floquet": search.best.floquet_max_abs})
+    same_best = abs(search_f.best.objective / search.best.objective - 1) <= 1e-8
+    report["flapopt_fatrop"].update({"global_search_20_starts_s": t_search_f,
+                                     "global_search_starts_run": search_f.starts,
+                                     "best_objective": search_f.best.objective, "same_best_as_ipopt": same_best})
+    cold_f = paths["fatrop"]["cold_solve_s_median"]
     report["compile"] = _compile_first_use()
     # the scipy baselines from the same starts (in the scaled variables of x = [α₀, β₀, φ_β, γ₀, φ_γ, ω₁])
     pars = hp.parameters()
@@ -297,9 +313,14 @@ def main():
     dask_over = runs.get("dask-2", {}).get("overhead_vs_bare")
     report["table"] = {
         "cold_solve_vs_default_path": _row(cold / base["cold_solve_s_median"], 1 / 3),
+        "cold_solve_fatrop_vs_default_path": _row(cold_f / base["cold_solve_s_median"], 1 / 3),
         "harmonic_balance_slowdown": _row(report["harmonic_balance_slsqp"]["ratio_vs_flapopt"], 20.0, ">="),
+        "harmonic_balance_slowdown_vs_fatrop": _row(report["harmonic_balance_slsqp"]["ratio_vs_flapopt"] * cold / cold_f
+                                                    if report["harmonic_balance_slsqp"]["ratio_vs_flapopt"] else None,
+                                                    20.0, ">="),
         "warm_sweep_point_vs_cold": _row(warm / cold, 0.15),
         "global_search_in_cold_solves": _row(t_search / cold, 15.0),
+        "global_search_fatrop_starts_in_cold_solves": _row(t_search_f / cold, 15.0),
         "build_vs_default_path": _row(report["compile"]["build_from_cache_s"] / base["build_s"], 0.5),
         "first_use_compile_s": _row(report["compile"]["first_build_with_compile_s"], 15.0),
         "main_job_vs_baseline": _row(mj["wall_s"] / mj["baseline_wall_s"] if mj.get("baseline_wall_s") else None,

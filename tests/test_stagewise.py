@@ -135,3 +135,25 @@ def test_hover_optimum_is_the_same_with_fatrop():
     assert sol.stable == ref.stable
     assert sol.summary["power_rms_W"] == pytest.approx(ref.summary["power_rms_W"], rel=1e-8)
     assert kkt_residual(hp.nlp, sol) < 1e-6
+
+
+def test_compiled_library_functions_are_casadis_derivatives(osc):
+    # the hand-assembled Jacobian, gradient and Hessian of the compiled library against CasADi's AD of the
+    # same stage-wise NLP (an independent computation of every derivative fatrop uses)
+    nlp, _ = osc
+    sf = nlp.stagewise()
+    assert sf.library is not None  # compiled kernels: fatrop runs on the compiled library
+    rng = np.random.default_rng(1)
+    z, c = rng.normal(size=sf.nz), nlp.parameter_vector(None)
+    lam_f, lam_g = 0.7, rng.normal(size=sf.ng)
+    P = sf.problem
+    L = lam_f * P["f"] + ca.dot(lam_g, P["g"])
+    ref = ca.Function("ref", [P["x"], P["p"]], [ca.jacobian(P["g"], P["x"]), ca.gradient(P["f"], P["x"]),
+                                                 ca.hessian(L, P["x"])[0], ca.gradient(L, P["x"])])
+    J, gf, H, gl = (np.asarray(ca.DM(v).full()) for v in ref(z, c))
+    lib = {name: ca.external(name, sf.library) for name in ("nlp_jac_g", "nlp_grad_f", "nlp_hess_l")}
+    np.testing.assert_allclose(ca.DM(lib["nlp_jac_g"](z, c)[1]).full(), J, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(lib["nlp_grad_f"](z, c)).ravel(), gf.ravel(), rtol=1e-12, atol=1e-12)
+    gl2, H2 = lib["nlp_hess_l"](z, c, lam_f, lam_g)
+    np.testing.assert_allclose(ca.DM(H2).full(), H, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(gl2).ravel(), gl.ravel(), rtol=1e-10, atol=1e-10)

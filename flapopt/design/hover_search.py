@@ -75,7 +75,7 @@ def distinct_optima(cands: list, rtol: float = 1e-6) -> list:
 
 def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, parameters: dict | None = None,
                   grid_hz: np.ndarray | None = None, strategy: str = "seeded", max_iter: int = 150,
-                  confirm: int | None = 3, workers: int | None = None) -> SearchResult:
+                  confirm: int | None = 3, workers: int | None = None, solver: str = "ipopt") -> SearchResult:
     """Find the best stable hover optimum (see module docstring).
 
     Parameters
@@ -99,6 +99,9 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
     workers : int, optional
         Worker processes for the ω₁-free solves (:func:`flapopt.ocp.parallel.solve_many`); the
         result does not depend on it.
+    solver : {"ipopt", "fatrop"}
+        Solver of the ω₁-free (cold) solves; the continuation's warm steps always use Ipopt
+        (primal–dual warm starts, which fatrop has not).
     """
     check_choice("strategy", strategy, ("seeded", "random"))
     t_start = time.perf_counter()
@@ -164,7 +167,7 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
     def solve(task):
         origin, start = task
         w0 = problem.start(parameters=pars, **start) if origin == "random" else start
-        return problem.solve(w0, parameters=pars, max_iter=max_iter)
+        return problem.solve(w0, parameters=pars, max_iter=max_iter, solver=solver)
 
     def confirmed(sols) -> bool:  # the best stable optimum reached by `confirm` of the solves so far
         objs = [s.objective for s in sols if s.converged and s.stable]
@@ -173,6 +176,8 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
         best = min(objs)
         return sum(abs(o - best) <= 1e-6 * abs(best) for o in objs) >= confirm
 
+    if solver == "fatrop":
+        problem.nlp.stagewise().solver(max_iter)  # built here once, inherited by the forked workers
     sols = solve_many(solve, tasks, nlp=problem.nlp, workers=workers, stop=confirmed)
     cands = [_record(s, origin) for s, (origin, _) in zip(sols, tasks, strict=False)]
     stable = [x for x in cands if x["stable"]]

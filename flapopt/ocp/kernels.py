@@ -114,7 +114,8 @@ class Kernels:
         self.K_jac = ca.Function("flapopt_kernel_jac", ins, ca.cse([g, nzs(Jg), f, ca.densify(gf)]))
         self.K_grad = ca.Function("flapopt_kernel_grad", ins, ca.cse([f, ca.densify(gf)]))
         self.K_hess = ca.Function("flapopt_kernel_hess", [*ins, sig, lam], ca.cse([nzs(H)]))
-        self.sx_eval = self.K_eval  # the SX original, for derived libraries (flapopt.ocp.stagewise)
+        # the SX originals, for derived libraries (flapopt.ocp.stagewise)
+        self.sx = {"eval": self.K_eval, "jac": self.K_jac, "grad": self.K_grad, "hess": self.K_hess}
 
     # -- C code, compiled once per structure -------------------------------------------------
     def key(self) -> str:

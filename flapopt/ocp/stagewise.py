@@ -275,43 +275,91 @@ class StagewiseForm:
         g = ca.vertcat(*rows) if rows else ca.SX(0, 1)
         self.n_rest = int(g.numel())
         self.R = ca.Function("rest", [z, c], [g, J])
+        self.R_jac = ca.Function("rest_jac", [z, c], [ca.jacobian(g, z), ca.gradient(J, z)])
+        lam, sig = ca.SX.sym("lam", self.n_rest), ca.SX.sym("sigma")
+        self.R_hess = ca.Function("rest_hess", [z, c, sig, lam], [ca.hessian(sig * J + ca.dot(lam, g), z)[0]])
         rest_rows = np.concatenate([r + np.arange(s) for _, _, s, r in self.rest_specs]) if self.rest_specs \
             else np.zeros(0, int)
-        self.P_rest = ca.DM(ca.Sparsity.triplet(self.ng, self.n_rest, rest_rows.tolist(), list(range(self.n_rest))),
-                            np.ones(self.n_rest))
+        self.rest_rows = rest_rows
 
-    def _kernel(self):
-        """The interval evaluation kernel with every derivative CasADi's AD asks for, so fatrop gets
-        exact first and second derivatives from compiled code: the kernel, its Jacobian, its reverse
-        derivative and that one's Jacobian (CasADi finds them in the library by name)."""
-        ker = self.nlp.kernels
-        F = ker.sx_eval
-        if ker.mode != "compiled":
-            return F  # SX: CasADi differentiates it itself (interpreted)
-        # derivatives only with respect to the interval's variables z (not c, s, N): fewer Jacobian blocks
-        diff = {"is_diff_in": [True] + [False] * (F.n_in() - 1)}
-        G = ca.Function("flapopt_stagewise_eval", F.sx_in(), F.call(F.sx_in()), F.name_in(), F.name_out(), diff)
-        key = hashlib.sha256((G.serialize() + ca.__version__ + " ".join(FLAGS)).encode()).hexdigest()[:24]
-        A = G.reverse(1)
-        lib = compile_library([G, G.jacobian(), A, A.jacobian()], f"stagewise_{key}")
-        return ca.external(G.name(), lib, diff)
+    def _ad_problem(self):
+        """The stage-wise NLP (x = z, p = c) as an MX graph around the SX interval kernel: CasADi's AD
+        gives its derivatives (interpreted kernels; also the reference the compiled library is tested
+        against)."""
+        nlp, ker = self.nlp, self.nlp.kernels
+        z, c = ca.MX.sym("x", self.nz), ca.MX.sym("p", nlp.nc)
+        ins = self._kernel_inputs(z, c)
+        g_loc, f_loc = ker.sx["eval"].map(nlp.N, "serial")(*ins)
+        g_r, J_r = self.R(z, c)
+        return {"x": z, "p": c, "f": ca.sum2(f_loc) + J_r, "g": self._place(ca.vec(g_loc), g_r)}
 
-    def _functions(self):
+    def _kernel_inputs(self, z, c):
+        nlp, N = self.nlp, self.nlp.N
+        Zl = ca.reshape(z[self.gather.ravel(order="F").tolist()], nlp.kernels.nzl, N)
+        return Zl, ca.repmat(c, 1, N), ca.DM(np.arange(N) + nlp.grid_offset).T, ca.DM(float(N))
+
+    def _place(self, g_kernel, g_rest):
+        """The rows in stage-wise order, by index. The kernel rows are divided by their sign/scale (not
+        multiplied: N / N is exactly 1, the coefficient fatrop requires on s_{k+1})."""
+        g = ca.MX.zeros(self.ng, 1)
+        g[self.kernel_row.ravel(order="F").tolist()] = g_kernel / ca.DM(np.tile(self.div_rows, self.nlp.N))
+        if self.n_rest:
+            g[self.rest_rows.tolist()] = g_rest
+        return g
+
+    def _library(self) -> str:
+        """The stage-wise NLP and every function fatrop calls — ``nlp``, ``nlp_f``, ``nlp_g``,
+        ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l`` — compiled into one library (CasADi's solvers
+        take the derivative functions of a library oracle from the library itself). They are
+        assembled from the interval kernels (their Jacobian and Hessian scattered into the stage-wise
+        matrices, as for Ipopt), so no AD runs at solve time and no virtual machine is involved."""
         nlp, ker = self.nlp, self.nlp.kernels
         N = nlp.N
-        self._rest_function()
-        K = self._kernel()
-        z, c = ca.MX.sym("z", self.nz), ca.MX.sym("c", nlp.nc)
-        Zl = ca.reshape(z[self.gather.ravel(order="F").tolist()], ker.nzl, N)
-        ins = (Zl, ca.repmat(c, 1, N), ca.DM(np.arange(N) + nlp.grid_offset).T, ca.DM(float(N)))
+        z, c = ca.MX.sym("x", self.nz), ca.MX.sym("p", nlp.nc)
+        ins = self._kernel_inputs(z, c)
         krow = self.kernel_row.ravel(order="F")
-        # divided, not multiplied: N / N is exactly 1, the coefficient fatrop requires on s_{k+1}
         div_g = ca.DM(np.tile(self.div_rows, N))
-        Sg = _scatter(self.ng, 1, krow, np.zeros(krow.size, int))
+        jr, jc = (np.asarray(a, int) for a in ker.sp_J.get_triplet())
+        Sj = _scatter(self.ng, self.nz, self.kernel_row[jr, :].ravel(order="F"), self.gather[jc, :].ravel(order="F"))
+        div_j = ca.DM(np.tile(self.div_rows[jr], N))
+        hr, hc = (np.asarray(a, int) for a in ker.sp_H.get_triplet())
+        Sh = _scatter(self.nz, self.nz, self.gather[hr, :].ravel(order="F"), self.gather[hc, :].ravel(order="F"))
+        Sgf = _scatter(self.nz, 1, self.gather.ravel(order="F"), np.zeros(self.gather.size, int))
+        P = ca.DM(ca.Sparsity.triplet(self.ng, self.n_rest, self.rest_rows.tolist(), list(range(self.n_rest))),
+                  np.ones(self.n_rest))
         g_r, J_r = self.R(z, c)
-        g_loc, f_loc = K.map(N, "serial")(*ins)
-        g = ca.densify(Sg(ca.vec(g_loc) / div_g)) + ca.mtimes(self.P_rest, g_r)
-        self.problem = {"x": z, "p": c, "f": ca.sum2(f_loc) + J_r, "g": g}
+        Jz_r, gz_r = self.R_jac(z, c)
+        g_loc, f_loc = ker.sx["eval"].map(N, "serial")(*ins)
+        f, g = ca.sum2(f_loc) + J_r, self._place(ca.vec(g_loc), g_r)
+        _, gf_loc = ker.sx["grad"].map(N, "serial")(*ins)
+        grad = ca.densify(Sgf(ca.vec(gf_loc)) + gz_r)
+        g2, Jnz, _, _ = ker.sx["jac"].map(N, "serial")(*ins)
+        J = Sj(ca.vec(Jnz) / div_j) + ca.mtimes(P, Jz_r)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
+        lam_loc = ca.reshape(lam_g[krow.tolist()] / div_g, ker.ngl, N)
+        Hnz = ker.sx["hess"].map(N, "serial")(*ins, ca.repmat(lam_f, 1, N), lam_loc)
+        H = Sh(ca.vec(Hnz)) + self.R_hess(z, c, lam_f, lam_g[self.rest_rows.tolist()])
+        xp = ["x", "p"]
+        gamma = lam_f * f + ca.dot(lam_g, g)  # CasADi's set-up asks for this gradient once (by AD of the SX kernel)
+        fs = [ca.Function("nlp", [z, c], [f, g], xp, ["f", "g"]),
+              ca.Function("nlp_grad", [z, c, lam_f, lam_g], [f, g, ca.gradient(gamma, z), ca.gradient(gamma, c)],
+                          [*xp, "lam_f", "lam_g"], ["f", "g", "grad_gamma_x", "grad_gamma_p"]),
+              ca.Function("nlp_f", [z, c], [f], xp, ["f"]),
+              ca.Function("nlp_g", [z, c], [g], xp, ["g"]),
+              ca.Function("nlp_grad_f", [z, c], [grad], xp, ["grad_f_x"]),
+              ca.Function("nlp_jac_g", [z, c], [self._place(ca.vec(g2), g_r), J], xp, ["g", "jac_g_x"]),
+              ca.Function("nlp_hess_l", [z, c, lam_f, lam_g], [lam_f * grad + ca.mtimes(J.T, lam_g), H],
+                          [*xp, "lam_f", "lam_g"], ["grad_gamma_x", "hess_gamma_x_x"])]
+        text = "".join(fn.serialize() for fn in fs)
+        key = hashlib.sha256((text + ca.__version__ + " ".join(FLAGS)).encode()).hexdigest()[:24]
+        self.functions = {fn.name(): fn for fn in fs}  # the same functions, uncompiled (tests compare)
+        return compile_library(fs, f"stagewise_{key}")
+
+    def _functions(self):
+        nlp = self.nlp
+        self._rest_function()
+        self.problem = self._ad_problem()
+        self.library = self._library() if nlp.kernels.mode == "compiled" else None
         self._g_orig = ca.Function("g_orig", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]])
 
     def solver(self, max_iter: int | None = None, options: dict | None = None):
@@ -322,8 +370,8 @@ class StagewiseForm:
             if max_iter is not None:
                 fat["max_iter"] = int(max_iter)
             opts = {"structure_detection": "manual", "N": self.nlp.N, "nx": self.nxs, "nu": self.nus, "ng": self.ngs,
-                    "fatrop": fat, "print_time": False, "calc_lam_p": False}
-            self._solvers[key] = ca.nlpsol("fatrop", "fatrop", self.problem, opts)
+                    "fatrop": fat, "print_time": False, "calc_lam_p": False, "calc_lam_x": False}
+            self._solvers[key] = ca.nlpsol("fatrop", "fatrop", self.library or self.problem, opts)
         return self._solvers[key]
 
     # -- maps between the two vectors -------------------------------------------------------------
