@@ -185,6 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=10,
                         help="interleaved rounds (each backend runs n/rounds cases per round; ratios per round)")
     parser.add_argument("--skip-dask", action="store_true")
+    parser.add_argument("--dask-without-stream", action="store_true",
+                        help="also run Dask without the per-case result channel (label dask-2-nostream)")
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     args = parser.parse_args(argv)
     problem = args.problem
@@ -194,9 +196,11 @@ def main(argv: list[str] | None = None) -> int:
     n = min(args.n, len(spec.cases()))
     rounds = max(1, min(args.rounds, n))
     per_round = [n // rounds + (k < n % rounds) for k in range(rounds)]
-    labels = ["local-1", "local-2"] + ([] if args.skip_dask else ["dask-2"])
+    labels = ["local-1", "local-2"] + ([] if args.skip_dask else ["dask-2"]) + \
+        (["dask-2-nostream"] if args.dask_without_stream and not args.skip_dask else [])
     factories = {"local-1": lambda: LocalBackend(1), "local-2": lambda: LocalBackend(2),
-                 "dask-2": lambda: DaskBackend(local_workers=2)}
+                 "dask-2": lambda: DaskBackend(local_workers=2),
+                 "dask-2-nostream": lambda: DaskBackend(local_workers=2, stream=False)}
     load_before = os.getloadavg()
     ceiling_before = machine_ceiling()
     bare_problem = build_problem(resolve_reference(spec.problem, spec.base_dir), spec.fixed)
@@ -209,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp)
         try:
             for label in labels:
-                if label != "dask-2":
+                if not label.startswith("dask"):
                     backends[label], startup[label] = start_backend(spec, factories[label], tmp, label)
             done = 0
             for k, m in enumerate(per_round):
@@ -220,11 +224,11 @@ def main(argv: list[str] | None = None) -> int:
                 bare2_walls.append(bare_parallel(bare_problem, spec, all_cases[done:done + m]))
                 order = labels if k % 2 == 0 else labels[::-1]  # alternate to spread background load
                 for label in order:
-                    if label == "dask-2":  # a fresh cluster per round: an idle one would load the others
+                    if label.startswith("dask"):  # a fresh cluster per round: an idle one would load the others
                         backends[label], t_up = start_backend(spec, factories[label], tmp, f"{label}-{k}")
                         startup[label] = max(startup.get(label, 0.0), t_up)
                     rec[label].append(timed_round(spec, backends[label], tmp / f"{label}.sqlite", m))
-                    if label == "dask-2":
+                    if label.startswith("dask"):
                         backends.pop(label).close()
                 done += m
         finally:
@@ -233,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     bare_means = [statistics.fmean(b) for b in bare_rounds]
     bare_all = [t for b in bare_rounds for t in b]
     bare_mean = statistics.median(bare_means)
-    workers = {"local-1": 1, "local-2": 2, "dask-2": 2}
+    workers = {"local-1": 1, "local-2": 2, "dask-2": 2, "dask-2-nostream": 2}
     runs = []
     for label in labels:
         rs = rec[label]

@@ -1,7 +1,7 @@
 """Probe of the structure-exploiting lever: fatrop against Ipopt + MUMPS on one stage-wise collocation NLP.
 
-flapopt's transcription is not in stage-wise form (see ``docs/performance.md``), so fatrop cannot
-run flapopt's problems yet. This script measures, in one run, what the form would buy: a
+flapopt's own problems run on fatrop through :mod:`flapopt.ocp.stagewise` (``solver="fatrop"``;
+measured by ``benchmarks/hover_power.py``). This script keeps the solver-only comparison: a
 nonlinear pendulum-on-a-cart swing-up (4 states, 1 control, Radau collocation of degree ``d`` on
 ``N`` intervals, fixed horizon), written once with the variables ordered
 ``x_0, [X_0, u_0], x_1, …, x_N`` and, per interval, the gap-closing constraint
