@@ -14,7 +14,8 @@ measured in this run count (absolute times on shared machines vary 2–4× betwe
   ``--seed-starts``);
 * ``fatrop``: the same compiled kernels, the NLP lifted to stage-wise form and solved by fatrop
   (:mod:`flapopt.ocp.stagewise`; other iterates, so a few starts end in other local optima —
-  counted), and the global search with its ω₁-free solves on fatrop;
+  counted); the global search runs its ω₁-free solves on fatrop by default (``solver="auto"``) and
+  is also timed with Ipopt only;
 * the first use of compiled kernels in an empty cache (the compile), a warm-started ω₁ sweep, the
   20-start global search, the README main job (``problems/hover_power.py``) against the same script
   at ``--baseline-commit`` (flapopt before issue 11–13, extracted with ``git archive``), and the
@@ -265,24 +266,23 @@ def main():
         report[f"flapopt_{mode}"] = {k: v for k, v in r.items() if k != "problem"}
     cold = paths["compiled"]["cold_solve_s_median"]
     # warm-started sweep and the global search, on the default (compiled) path
-    search = global_search(hp, starts=20, seed=0)
-    t0 = time.perf_counter()
-    search = global_search(hp, starts=20, seed=0)
-    t_search = time.perf_counter() - t0
-    global_search(hp, starts=20, seed=0, solver="fatrop")
-    t0 = time.perf_counter()
-    search_f = global_search(hp, starts=20, seed=0, solver="fatrop")
-    t_search_f = time.perf_counter() - t0
+    searches = {}
+    for solver in ("auto", "ipopt"):  # the default (ω₁-free solves on fatrop where available) and Ipopt only
+        global_search(hp, starts=20, seed=0, solver=solver)
+        t0 = time.perf_counter()
+        res = global_search(hp, starts=20, seed=0, solver=solver)
+        searches[solver] = (res, time.perf_counter() - t0)
+    search, t_search = searches["auto"]
+    search_i, t_search_i = searches["ipopt"]
     sweep = sweep_natural_frequency(hp, search.best, np.geomspace(60, 200, 20))
     warm = statistics.median(r["solve_s"] for r in sweep if r["success"])
     report["flapopt_compiled"].update({"warm_sweep_s_per_point_median": warm, "global_search_20_starts_s": t_search,
                                        "global_search_starts_run": search.starts,
                                        "best_objective": search.best.objective,
                                        "floquet": search.best.floquet_max_abs})
-    same_best = abs(search_f.best.objective / search.best.objective - 1) <= 1e-8
-    report["flapopt_fatrop"].update({"global_search_20_starts_s": t_search_f,
-                                     "global_search_starts_run": search_f.starts,
-                                     "best_objective": search_f.best.objective, "same_best_as_ipopt": same_best})
+    report["flapopt_compiled"].update({"global_search_ipopt_only_20_starts_s": t_search_i,
+                                       "global_search_ipopt_only_same_best": abs(
+                                           search_i.best.objective / search.best.objective - 1) <= 1e-8})
     cold_f = paths["fatrop"]["cold_solve_s_median"]
     report["compile"] = _compile_first_use()
     # the scipy baselines from the same starts (in the scaled variables of x = [α₀, β₀, φ_β, γ₀, φ_γ, ω₁])
@@ -320,7 +320,7 @@ def main():
                                                     20.0, ">="),
         "warm_sweep_point_vs_cold": _row(warm / cold, 0.15),
         "global_search_in_cold_solves": _row(t_search / cold, 15.0),
-        "global_search_fatrop_starts_in_cold_solves": _row(t_search_f / cold, 15.0),
+        "global_search_ipopt_only_in_cold_solves": _row(t_search_i / cold, 15.0),
         "build_vs_default_path": _row(report["compile"]["build_from_cache_s"] / base["build_s"], 0.5),
         "first_use_compile_s": _row(report["compile"]["first_build_with_compile_s"], 15.0),
         "main_job_vs_baseline": _row(mj["wall_s"] / mj["baseline_wall_s"] if mj.get("baseline_wall_s") else None,

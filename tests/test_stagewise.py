@@ -157,3 +157,16 @@ def test_compiled_library_functions_are_casadis_derivatives(osc):
     gl2, H2 = lib["nlp_hess_l"](z, c, lam_f, lam_g)
     np.testing.assert_allclose(ca.DM(H2).full(), H, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(np.asarray(gl2).ravel(), gl.ravel(), rtol=1e-10, atol=1e-10)
+
+
+def test_global_search_finds_the_same_best_with_either_solver():
+    from flapopt.design.hover import HoverProblem
+    from flapopt.design.hover_search import global_search
+
+    hp = HoverProblem()
+    a = global_search(hp, starts=6, seed=0)  # default: the ω₁-free solves on fatrop
+    b = global_search(hp, starts=6, seed=0, solver="ipopt")
+    assert a.best.objective == pytest.approx(b.best.objective, rel=1e-8)
+    assert a.best.stable and b.best.stable
+    assert any(c["result"].stats.get("solver") == "fatrop" for c in a.candidates)
+    assert not any(c["result"].stats.get("solver") == "fatrop" for c in b.candidates)

@@ -28,6 +28,7 @@ from flapopt.design.hover import HoverProblem, canonical_harmonic
 from flapopt.errors import check_choice
 from flapopt.ocp import Solution, sweep
 from flapopt.ocp.parallel import solve_many
+from flapopt.ocp.stagewise import available as stagewise_available
 
 CONTINUATION_MAX_ITER = 15
 """Iteration limit of one warm-started continuation step (converged steps take 4–12)."""
@@ -75,7 +76,7 @@ def distinct_optima(cands: list, rtol: float = 1e-6) -> list:
 
 def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, parameters: dict | None = None,
                   grid_hz: np.ndarray | None = None, strategy: str = "seeded", max_iter: int = 150,
-                  confirm: int | None = 3, workers: int | None = None, solver: str = "ipopt") -> SearchResult:
+                  confirm: int | None = 3, workers: int | None = None, solver: str = "auto") -> SearchResult:
     """Find the best stable hover optimum (see module docstring).
 
     Parameters
@@ -99,11 +100,14 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
     workers : int, optional
         Worker processes for the ω₁-free solves (:func:`flapopt.ocp.parallel.solve_many`); the
         result does not depend on it.
-    solver : {"ipopt", "fatrop"}
-        Solver of the ω₁-free (cold) solves; the continuation's warm steps always use Ipopt
-        (primal–dual warm starts, which fatrop has not).
+    solver : {"auto", "ipopt", "fatrop"}
+        Solver of the ω₁-free (cold) solves: fatrop on the stage-wise form is ≈ 2× faster there
+        (``docs/performance.md``); a start fatrop does not converge from is solved again by Ipopt.
+        ``"auto"``: fatrop where this CasADi has it and the problem has states, else Ipopt. The
+        continuation's warm steps always use Ipopt (primal–dual warm starts, which fatrop has not).
     """
     check_choice("strategy", strategy, ("seeded", "random"))
+    check_choice("solver", solver, ("auto", "ipopt", "fatrop"))
     t_start = time.perf_counter()
     pars = problem.parameters(**(parameters or {}))
     rng = np.random.default_rng(seed)
@@ -167,7 +171,10 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
     def solve(task):
         origin, start = task
         w0 = problem.start(parameters=pars, **start) if origin == "random" else start
-        return problem.solve(w0, parameters=pars, max_iter=max_iter, solver=solver)
+        sol = problem.solve(w0, parameters=pars, max_iter=max_iter, solver=solver)
+        if solver == "fatrop" and not sol.converged:  # never worse than Ipopt from the same start
+            sol = problem.solve(w0, parameters=pars, max_iter=max_iter)
+        return sol
 
     def confirmed(sols) -> bool:  # the best stable optimum reached by `confirm` of the solves so far
         objs = [s.objective for s in sols if s.converged and s.stable]
@@ -176,6 +183,8 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
         best = min(objs)
         return sum(abs(o - best) <= 1e-6 * abs(best) for o in objs) >= confirm
 
+    if solver == "auto":
+        solver = "fatrop" if stagewise_available() and problem.nlp.kernels is not None and problem.nlp.nx else "ipopt"
     if solver == "fatrop":
         problem.nlp.stagewise().solver(max_iter)  # built here once, inherited by the forked workers
     sols = solve_many(solve, tasks, nlp=problem.nlp, workers=workers, stop=confirmed)
