@@ -217,6 +217,7 @@ def _bare_dask_backend(workers: int, case_time: float):
     b = DaskBackend.__new__(DaskBackend)
     b.workers, b._fixed_chunk, b._max_chunk, b._target = workers, None, 64, 0.5
     b._futures, b._open, b._buffer, b._case_time, b._remaining = {}, {}, [], case_time, None
+    b._running, b._awaited, b._ready, b._channel = set(), {}, [], None
     return b
 
 
@@ -374,3 +375,53 @@ def test_dask_tasks_whose_cases_were_all_streamed_do_not_hold_slots():
     assert b.capacity == 3  # two tasks still working: no new chunk
     b._open = {0: set(), 1: set()}  # everything streamed, return values not processed yet
     assert b.capacity == 4
+
+
+class _FakeFuture:
+    def __init__(self, key, outcomes):
+        self.key, self.status, self._out = key, "finished", outcomes
+
+    def result(self):
+        return self._out
+
+    def release(self):
+        pass
+
+
+class _FakeCompleted:
+    def __init__(self, futures):
+        self._f = list(futures)
+
+    def has_ready(self):
+        return bool(self._f)
+
+    def __next__(self):
+        return self._f.pop(0)
+
+
+def test_dask_streamed_outcome_arriving_after_its_chunk_is_awaited_not_lost(monkeypatch):
+    """A chunk's return value carries a place-holder for each outcome it streamed; one that has not
+    arrived yet when the chunk returns is waited for, and reported as crashed only after the grace."""
+    import queue
+    import types
+
+    from flapopt.batch import backends
+
+    b = _bare_dask_backend(workers=1, case_time=0.1)
+    b._channel = types.SimpleNamespace(inbox=queue.Queue())
+    done = {"kind": "result", "objective": 1.0, "wall_time_s": 0.1}
+    b._ac = _FakeCompleted([_FakeFuture("t0", [dict(backends.STREAMED), done])])
+    b._futures, b._open, b._running = {"t0": (0, ["a", "b"])}, {0: {"a", "b"}}, {0}
+    assert b.next_result() == ("b", done)  # the chunk's own outcome; "a" is still on its way
+    assert b._open == {0: {"a"}} and "a" in b._awaited
+    late = {"kind": "result", "objective": 2.0, "wall_time_s": 0.1}
+    b._channel.inbox.put((0, "a", late))
+    assert b.next_result() == ("a", late)
+    assert b._open == {} and b._awaited == {}
+    # one that never arrives: crashed after the grace (the runner retries crashed cases)
+    b._ac = _FakeCompleted([_FakeFuture("t1", [dict(backends.STREAMED)])])
+    b._futures, b._open, b._running = {"t1": (1, ["c"])}, {1: {"c"}}, {1}
+    monkeypatch.setattr(backends, "STREAM_GRACE_S", 0.0)
+    key, outcome = b.next_result()
+    assert key == "c" and outcome["kind"] == "crashed" and "never arrived" in outcome["error"]
+    assert b._open == {} and b._awaited == {}

@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 import queue
 import threading
+import time
 
 from flapopt.batch.stream import ResultChannel, local_address_towards, send
 from flapopt.batch.worker import Sandbox
@@ -162,9 +163,18 @@ def run_chunk_in_sandbox(tasks: list, time_limit_s: float | None, build_time_lim
         outcome = run_task_in_sandbox(task, time_limit_s, build_time_limit_s)
         if stream is not None:
             ticket, chunk_id, keys = stream
-            send(ticket, (chunk_id, keys[i], outcome))
+            if send(ticket, (chunk_id, keys[i], outcome)):
+                outcome = STREAMED  # delivered already: the return value need not carry it again
         out.append(outcome)
     return out
+
+
+STREAMED = {"kind": "streamed"}
+"""Place-holder in a chunk's return value for an outcome already sent on the result channel."""
+
+STREAM_GRACE_S = 60.0
+"""How long after its chunk's return a streamed outcome may still be on the way before it counts as
+lost (a crashed case, retried like any other)."""
 
 
 class DaskBackend:
@@ -237,6 +247,8 @@ class DaskBackend:
         self._ac = as_completed()
         self._futures: dict = {}  # Dask key -> (chunk id, case keys)
         self._open: dict = {}  # chunk id -> its case keys not yet delivered
+        self._running: set = set()  # chunk ids whose Dask task has not returned
+        self._awaited: dict = {}  # case key -> (chunk id, deadline): streamed, returned chunk, not arrived yet
         self._channel = None
         if stream:
             self._channel = ResultChannel(
@@ -308,6 +320,7 @@ class DaskBackend:
                                       key=f"flapopt-cases-{part[0][0]}-{self._n}", pure=False, retries=0)
             self._futures[fut.key] = (self._n, keys)
             self._open[self._n] = set(keys)
+            self._running.add(self._n)
             self._ac.add(fut)
 
     def _note_times(self, outcomes: list) -> None:
@@ -324,6 +337,10 @@ class DaskBackend:
         """
         while not self._ready:
             self._flush()
+            if self._awaited:
+                self._expire_awaited()
+                if self._ready:
+                    break
             if self._channel is not None:
                 try:
                     chunk, key, outcome = self._channel.inbox.get(timeout=0.0 if self._ac.has_ready() else 0.05)
@@ -333,6 +350,9 @@ class DaskBackend:
                     pending = self._open.get(chunk)
                     if pending is not None and key in pending:
                         pending.discard(key)
+                        self._awaited.pop(key, None)
+                        if not pending and chunk not in self._running:
+                            del self._open[chunk]
                         self._note_times([outcome])
                         return key, outcome
                     continue
@@ -349,11 +369,31 @@ class DaskBackend:
                 outcomes = _lost(exc, len(keys))
             finally:
                 fut.release()
+            self._running.discard(chunk)
             pending = self._open.pop(chunk)
-            rest = [(k, o) for k, o in zip(keys, outcomes, strict=True) if k in pending]
+            rest = [(k, o) for k, o in zip(keys, outcomes, strict=True) if k in pending and o.get("kind") != "streamed"]
+            # streamed outcomes not received yet were sent before the task returned: wait for them
+            late = {k for k, o in zip(keys, outcomes, strict=True) if k in pending and o.get("kind") == "streamed"}
+            if late:
+                self._open[chunk] = late
+                deadline = time.monotonic() + STREAM_GRACE_S
+                self._awaited.update({k: (chunk, deadline) for k in late})
             self._note_times([o for _, o in rest])
             self._ready.extend(rest)
         return self._ready.pop(0)
+
+    def _expire_awaited(self) -> None:
+        """Streamed outcomes overdue by :data:`STREAM_GRACE_S`: lost in transit, reported as crashed."""
+        now = time.monotonic()
+        for key, (chunk, deadline) in list(self._awaited.items()):
+            if now >= deadline:
+                del self._awaited[key]
+                pending = self._open.get(chunk, set())
+                pending.discard(key)
+                if not pending:
+                    self._open.pop(chunk, None)
+                self._ready.append((key, {"kind": "crashed", "error": "its outcome was streamed but never "
+                                                                      "arrived (result channel lost)"}))
 
     def close(self) -> None:
         """Close the client (and the embedded cluster) and the result channel."""
