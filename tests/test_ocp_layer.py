@@ -157,9 +157,9 @@ def test_feasibility_problem_and_constant_objective():
     assert ocp.transcribe(intervals=10).solve().objective == 3.0
 
 
-def test_path_constraints_hold_at_t0_too():
-    # u ≤ 1 as a path constraint; the unconstrained optimum u = 1.5 − 50 t exceeds it only on [0, 0.01),
-    # before the first collocation point (t = 0.019 at N = 8, d = 3)
+def path_at_t0_problem():
+    """u ≤ 1 as a path constraint; the unconstrained optimum u = 1.5 − 50 t exceeds it only on [0, 0.01),
+    before the first collocation point (t = 0.019 at N = 8, d = 3)."""
     ocp = OCP("path at t0")
     ocp.set_horizon(1.0)
     x = ocp.state("x", start=0.0)
@@ -167,6 +167,11 @@ def test_path_constraints_hold_at_t0_too():
     ocp.set_der(x, u)
     ocp.subject_to(u <= 1.0, name="u <= 1")
     ocp.minimize(0.5 * ocp.integral((u - (1.5 - 50 * ocp.t)) ** 2))
+    return ocp
+
+
+def test_path_constraints_hold_at_t0_too():
+    ocp = path_at_t0_problem()
     sol = ocp.transcribe(intervals=8, degree=3).solve()
     t, uu = sol.sample("u")
     assert t[0] == 0.0 and uu[0] <= 1.0 + 1e-7

@@ -4,25 +4,12 @@ same optimum as Ipopt, multipliers that are the Collocation NLP's own."""
 import casadi as ca
 import numpy as np
 import pytest
-from test_ocp_layer import oscillator
+from test_ocp_layer import oscillator, path_at_t0_problem
 
 from flapopt.errors import InputError
-from flapopt.ocp import OCP
 from flapopt.ocp.stagewise import available
 
 pytestmark = pytest.mark.skipif(not available(), reason="this CasADi build has no fatrop plugin")
-
-
-def path_at_t0_problem():
-    # non-periodic, a control, a path constraint that is active at t0 only (rows at the horizon start)
-    ocp = OCP("path at t0")
-    ocp.set_horizon(1.0)
-    x = ocp.state("x", start=0.0)
-    u = ocp.control("u")
-    ocp.set_der(x, u)
-    ocp.subject_to(u <= 1.0, name="u <= 1")
-    ocp.minimize(0.5 * ocp.integral((u - (1.5 - 50 * ocp.t)) ** 2))
-    return ocp
 
 
 def kkt_residual(nlp, sol) -> float:
