@@ -24,6 +24,7 @@ from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_d
 from flapopt.design.hover import PARAMETER_RANGES, HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search, search_report
 from flapopt.design.hover_sweeps import sweep_natural_frequency
+from flapopt.errors import check_choice
 from flapopt.ocp import Solution
 
 
@@ -125,7 +126,8 @@ class _BatchHover:
     }
     default_time_limit_s = 120.0  # a cold hover solve takes ~0.1 s; 150 iterations at most a few s
 
-    def __init__(self, intervals: int = 40, degree: int = 3, objective: str = "rms"):
+    def __init__(self, intervals: int = 40, degree: int = 3, objective: str = "rms", solver: str = "ipopt"):
+        self.solver = check_choice("solver", solver, ("ipopt", "fatrop"))
         self.problem = HoverProblem(spec=HoverSpec(objective=objective), intervals=intervals, degree=degree,
                                     ipopt_options={"ipopt.max_iter": 150})
 
@@ -144,12 +146,17 @@ class _BatchHover:
             w0 = hp.start(roll_amplitude=math.radians(rng.uniform(45, 75)),
                           pitch_amplitude=math.radians(rng.uniform(40, 75)), pitch_phase=rng.uniform(1.3, 1.9),
                           natural_frequency=2 * math.pi * (f1 or rng.uniform(60, 150)), parameters=pars)
-        return hp.solve(w0, parameters=pars, natural_frequency=None if f1 is None else 2 * math.pi * f1,
-                        max_iter=max_iter, warm=warm)
+        fix = None if f1 is None else 2 * math.pi * f1
+        if warm is None and self.solver == "fatrop":  # cold solves on fatrop; Ipopt where it does not converge
+            sol = hp.solve(w0, parameters=pars, natural_frequency=fix, max_iter=max_iter, solver="fatrop")
+            if sol.converged:
+                return sol
+        return hp.solve(w0, parameters=pars, natural_frequency=fix, max_iter=max_iter, warm=warm)
 
 
 def build_problem(**settings):
-    """Factory for ``flapopt batch``: settings ``intervals``, ``degree``, ``objective``."""
+    """Factory for ``flapopt batch``: settings ``intervals``, ``degree``, ``objective``, ``solver``
+    (``"fatrop"``: cold solves on fatrop, ≈ 2× faster, see docs/performance.md)."""
     return _BatchHover(**settings)
 
 

@@ -157,3 +157,21 @@ def test_global_search_finds_the_same_best_with_either_solver():
     assert a.best.stable and b.best.stable
     assert any(c["result"].stats.get("solver") == "fatrop" for c in a.candidates)
     assert not any(c["result"].stats.get("solver") == "fatrop" for c in b.candidates)
+
+
+def test_hover_batch_factory_runs_cold_cases_on_fatrop():
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "problems" / "hover_power.py"
+    spec = importlib.util.spec_from_file_location("hover_power_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    with pytest.raises(InputError, match="solver must be one of ipopt, fatrop"):
+        mod.build_problem(solver="knitro")
+    fat, ipo = mod.build_problem(solver="fatrop"), mod.build_problem()
+    a, b = (p.solve({"natural_frequency_hz": 90.0}, start=1, seed=3) for p in (fat, ipo))
+    assert a.converged and a.stats.get("solver") == "fatrop" and b.stats.get("solver") is None
+    assert a.objective == pytest.approx(b.objective, rel=1e-8)
+    warm = fat.solve({"natural_frequency_hz": 95.0}, start=1, seed=3, warm_start=a)  # warm steps stay on Ipopt
+    assert warm.converged and warm.stats.get("solver") is None
