@@ -28,12 +28,6 @@ def oscillator(zeta=0.05, amplitude=0.5):
     return ocp
 
 
-@pytest.fixture(scope="module")
-def osc():
-    nlp = oscillator().transcribe(intervals=30)
-    return nlp, nlp.solve()
-
-
 def test_values_samples_and_integrals_by_name(osc):
     nlp, sol = osc
     assert sol.success and sol.converged and sol.stable and sol.status == "Solve_Succeeded"

@@ -20,12 +20,6 @@ def kkt_residual(nlp, sol) -> float:
     return float(np.abs(grad + np.asarray(ca.mtimes(J.T, sol.lam_g)).ravel() + sol.lam_x).max())
 
 
-@pytest.fixture(scope="module")
-def osc():
-    nlp = oscillator().transcribe(intervals=30)
-    return nlp, nlp.solve()
-
-
 def test_lifted_rows_are_the_collocation_rows(osc):
     nlp, _ = osc
     sf = nlp.stagewise()

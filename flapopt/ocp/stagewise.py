@@ -239,6 +239,10 @@ class StagewiseForm:
             bf = nlp._boundary_vector(xf * nlp.xs, uf * nlp.us)
             return v, T, ts, (v, c, I_z, b0, bf, ts, ts + T)
 
+        # the point values at the two ends, built once: (v, T, t_start, arguments of the point functions)
+        at_start = points_at(0, S(0, "x"), u0_0, S(0, "x"), u0_0, S(0, "a"))
+        at_end = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "x"), S(N, "uf"), S(N, "a"))
+        pargs = [vsym, csym, *nlp._point_symbols()]
         rows = []
         for kind, k, _size, _row in self.rest_specs:
             if kind == "link":
@@ -254,10 +258,10 @@ class StagewiseForm:
             elif kind.startswith("end:"):
                 _, what, label = kind.split(":")
                 if label == "t0":
-                    v, T, ts, _ = points_at(0, S(0, "x"), u0_0, S(0, "x"), u0_0, S(0, "a"))
+                    v, T, ts, _ = at_start
                     te, xe, ue = ts, S(0, "x") * nlp.xs, u0_0 * nlp.us
                 else:
-                    v, T, ts, _ = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "x"), S(N, "uf"), S(N, "a"))
+                    v, T, ts, _ = at_end
                     te, xe, ue = ts + T, S(N, "x") * nlp.xs, S(N, "uf") * nlp.us
                 if what == "path":
                     rows.append(nlp._f_pointwise(te, xe, ue, v, c, ca.DM.zeros(nlp.nz))[2])
@@ -266,21 +270,17 @@ class StagewiseForm:
                     fin = np.isfinite(clo) | np.isfinite(chi)
                     rows.append(ue[np.flatnonzero(fin).tolist()])
             elif kind == "point":
-                _, _, _, pv = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "x"), S(N, "uf"), S(N, "a"))
-                pargs = [vsym, csym, *nlp._point_symbols()]
-                rows.append(ca.Function("point_g", pargs, [ca.vertcat(*[p.expr for p in nlp._point_constraints])])(*pv))
-        _, _, _, pv = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "x"), S(N, "uf"), S(N, "a"))
-        pargs = [vsym, csym, *nlp._point_symbols()]
-        J = ca.densify(ca.Function("objective_rest", pargs, [nlp._objective_rest])(*pv))
+                point_g = ca.Function("point_g", pargs, [ca.vertcat(*[p.expr for p in nlp._point_constraints])])
+                rows.append(point_g(*at_end[3]))
+        J = ca.densify(ca.Function("objective_rest", pargs, [nlp._objective_rest])(*at_end[3]))
         g = ca.vertcat(*rows) if rows else ca.SX(0, 1)
         self.n_rest = int(g.numel())
         self.R = ca.Function("rest", [z, c], [g, J])
         self.R_jac = ca.Function("rest_jac", [z, c], [ca.jacobian(g, z), ca.gradient(J, z)])
         lam, sig = ca.SX.sym("lam", self.n_rest), ca.SX.sym("sigma")
         self.R_hess = ca.Function("rest_hess", [z, c, sig, lam], [ca.hessian(sig * J + ca.dot(lam, g), z)[0]])
-        rest_rows = np.concatenate([r + np.arange(s) for _, _, s, r in self.rest_specs]) if self.rest_specs \
+        self.rest_rows = np.concatenate([r + np.arange(s) for _, _, s, r in self.rest_specs]) if self.rest_specs \
             else np.zeros(0, int)
-        self.rest_rows = rest_rows
 
     def _ad_problem(self):
         """The stage-wise NLP (x = z, p = c) as an MX graph around the SX interval kernel: CasADi's AD
