@@ -311,3 +311,24 @@ def test_compiled_falls_back_cleanly_without_a_compiler(tmp_path, monkeypatch):
     assert nlp.solve().success
     with pytest.raises(CompilerUnavailable):
         ocp.transcribe(intervals=10, kernels="required")
+
+
+def test_consistent_states_of_a_non_periodic_problem_keep_the_start_state():
+    """x' = −x + u from x₀ = 1 under a given control: the projected states satisfy the collocated dynamics
+    (linear: one Newton step), the start state is the guess's own, and the exact solution is matched."""
+    ocp = OCP("decay")
+    ocp.set_horizon(1.0)
+    x = ocp.state("x", start=1.0, guess=0.3)
+    u = ocp.control("u", guess=0.5)
+    ocp.set_der(x, -x + u)
+    ocp.minimize(ocp.integral(u**2))
+    nlp = ocp.transcribe(intervals=12)
+    c = nlp.parameter_vector()
+    w0 = nlp.initial_guess()
+    w0[nlp.idx["xk"][0, 0]] = 1.0
+    w = nlp.consistent_states(w0, c, iterations=1)
+    g, _ = nlp.jacobian_function()(w, c)
+    assert np.abs(np.asarray(g).ravel()[nlp._dynamics_rows()]).max() < 1e-12
+    assert w[nlp.idx["xk"][0, 0]] == 1.0
+    t_end = nlp.node_times(1.0)[0][-1]
+    assert w[nlp.idx["xk"][0, -1]] == pytest.approx(0.5 + 0.5 * math.exp(-t_end), rel=1e-6)

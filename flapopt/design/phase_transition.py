@@ -114,9 +114,10 @@ class PhaseTransitionProblem:
     coarse_intervals : int or None
         Grid of the coarse solve that starts the fine one (default 10, used when
         ``intervals >= 2 * coarse_intervals``); None: start the fine grid from the quintic.
-        The coarse optimum, sampled onto the fine grid by name, is a far better start than
-        the quintic (the phase move takes 23 fine iterations instead of 83); the fine optimum
-        is the same to Ipopt's tolerance (``tests/test_refactor_numbers.py``).
+        The coarse optimum, sampled onto the fine grid by name with its multipliers carried over
+        (:mod:`flapopt.ocp.regrid`), is a far better start than the quintic (at N = 40 the phase
+        move takes 21 fine iterations, 35 from the coarse primal alone, 89 from the quintic); the
+        fine optimum is the same to Ipopt's tolerance (``tests/test_refactor_numbers.py``).
     """
 
     STATES = ("phi_right", "phase_rate_right", "phi_left", "phase_rate_left", "momentum")
@@ -300,7 +301,7 @@ class PhaseTransitionProblem:
 
         Exactly one of ``torque_limit`` and ``duration`` is given.
 
-        Without ``start`` the fine grid starts from the coarse grid's optimum (see
+        Without ``start`` the fine grid starts from the coarse grid's optimum, primal and dual (see
         ``coarse_intervals``), the coarse grid from the quintic; if the coarse solve fails, or the
         fine solve from it does, the fine grid is solved from the quintic instead.
 
@@ -340,7 +341,10 @@ class PhaseTransitionProblem:
                           "solve_s": c.timings.get("solve_s"), "used": bool(c.converged)}
                 if c.converged:
                     start = c
-        sol = self.nlp.solve(guess=start, fix=fix, parameters=weights)
+        if coarse is not None and coarse["used"]:  # primal and dual start from the coarse optimum
+            sol = self.nlp.solve(warm=start, fix=fix, parameters=weights)
+        else:
+            sol = self.nlp.solve(guess=start, fix=fix, parameters=weights)
         if coarse is not None and coarse["used"] and not sol.converged:  # never worse than the quintic start
             coarse["used"] = False
             sol = self.nlp.solve(guess=quintic, fix=fix, parameters=weights)

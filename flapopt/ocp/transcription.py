@@ -35,6 +35,7 @@ from flapopt.errors import CompilerUnavailable, InputError
 from flapopt.ocp.assembly import assemble, build_interval, make_solver
 from flapopt.ocp.kernels import MODES, Kernels
 from flapopt.ocp.problem import OCP, _check_range
+from flapopt.ocp.regrid import transfer_multipliers
 from flapopt.ocp.schemes import CollocationScheme
 from flapopt.ocp.solution import Solution
 
@@ -45,6 +46,10 @@ IPOPT_DEFAULTS = {
 SOLVERS = ("ipopt", "fatrop")
 WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                       "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6}
+# a start from another grid's solution is near the optimum, not at it: the interior-point barrier and the
+# push off the bounds stay moderate (docs/transcription.md, "Starting from another grid")
+REGRID_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-3,
+                        "ipopt.warm_start_mult_bound_push": 1e-3, "ipopt.mu_init": 1e-3}
 
 
 def _kernel_mode(kernels, compiled) -> str:
@@ -222,8 +227,10 @@ class Collocation:
             ou += n
         return ca.vertcat(*out) if out else ca.MX(0, 1)
 
-    def _make_solver(self, *, warm: bool, max_iter: int | None = None):
-        return make_solver(self, warm=warm, max_iter=max_iter, warm_options=WARM_START_OPTIONS)
+    def _make_solver(self, *, warm: bool | str, max_iter: int | None = None):
+        """An Ipopt instance; ``warm``: False (cold), True (this NLP's own solution) or ``"regrid"``."""
+        return make_solver(self, warm=bool(warm), max_iter=max_iter,
+                           warm_options=REGRID_START_OPTIONS if warm == "regrid" else WARM_START_OPTIONS)
 
     # ------------------------------------------------------------------------------------
     # bounds, parameters, guesses
@@ -381,12 +388,14 @@ class Collocation:
 
         Newton iterations on the collocation and continuity equations with respect to the states
         only: for dynamics linear in x one step gives the exact collocated solution (e.g. a modal
-        wing under prescribed kinematics starts on its own periodic wingbeat).
+        wing under prescribed kinematics starts on its own periodic wingbeat). Non-periodic problems
+        keep the start state x₀ of ``w0`` (the boundary conditions, not the dynamics, determine it)
+        and solve for the states after it.
         """
         if self.nx == 0:
             return self.consistent_integrals(w0, c)
-        sx = np.sort(np.r_[self.idx["xk"][:, :self.N].ravel(), self.idx["X"].ravel(),
-                           [] if self.periodic else self.idx["xk"][:, self.N]]).astype(int)
+        nodes = self.idx["xk"][:, :self.N] if self.periodic else self.idx["xk"][:, 1:]
+        sx = np.sort(np.r_[nodes.ravel(), self.idx["X"].ravel()]).astype(int)
         rows = self._dynamics_rows()
         jac = self.jacobian_function()
         w = np.array(w0, float)
@@ -433,7 +442,9 @@ class Collocation:
             Primal start: an earlier solution (of this NLP, or of the same problem on another grid —
             then sampled by name), a dict name -> value / callable of t, or a scaled decision vector.
         warm : Solution, optional
-            Warm start, primal and dual, from a solution of this NLP.
+            Warm start, primal and dual: a solution of this NLP, or of the same OCP on another grid
+            (its trajectories sampled by name, its multipliers carried over with each row's grid
+            factor, :func:`flapopt.ocp.regrid.transfer_multipliers`).
         bounds : dict, optional
             name -> (lower, upper), physical units, replacing declared bounds of states, controls
             and variables for this solve.
@@ -460,10 +471,15 @@ class Collocation:
                 raise InputError(f"fix= takes static variables; {nm!r} is a {self.ocp.declared(nm).kind}")
             bnd[nm] = (val, val)
         lbw, ubw = self.bounds(bnd)
+        kind, lam0 = False, None
         if warm is not None:
-            if warm.nlp is not self or warm.lam_x is None:
-                raise InputError("warm= takes a solution of this same NLP (use guess= for other solutions)")
-            w0 = warm.w
+            if warm.nlp is None or warm.nlp.ocp is not self.ocp or warm.lam_x is None:
+                raise InputError("warm= takes a solution of this NLP or of the same OCP on another grid "
+                                 "(use guess= for other solutions)")
+            if warm.nlp is self:
+                kind, w0, lam0 = True, warm.w, (warm.lam_x, warm.lam_g)
+            else:
+                kind, w0, lam0 = "regrid", self._guess_vector(warm, parameters), transfer_multipliers(self, warm)
         else:
             w0 = self._guess_vector(guess, parameters)
         w0 = self._feasible_start(w0, lbw, ubw, c)
@@ -472,13 +488,13 @@ class Collocation:
                                           else int(max_iter))
         if max_iter is not None and int(max_iter) == int(self.options["ipopt.max_iter"]):
             max_iter = None
-        key = (warm is not None, None if max_iter is None else int(max_iter))
+        key = (kind, None if max_iter is None else int(max_iter))
         if key not in self._solvers:  # Ipopt options are fixed per solver instance: one per setting
             self._solvers[key] = self._make_solver(warm=key[0], max_iter=max_iter)
         solver = self._solvers[key]
         args = {"x0": w0, "p": c, "lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": self.ubg}
-        if warm is not None:
-            args.update(lam_x0=warm.lam_x, lam_g0=warm.lam_g)
+        if lam0 is not None:
+            args.update(lam_x0=lam0[0], lam_g0=lam0[1])
         t0 = time.perf_counter()
         try:
             sol = solver(**args)
