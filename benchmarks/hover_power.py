@@ -49,7 +49,6 @@ from flapopt.model.kinematics import Harmonic, Kinematics
 
 ROOT = Path(__file__).resolve().parents[1]
 X_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 2 * math.pi * 100])
-P_REF = 0.05
 
 
 def kin_function(freq):
@@ -65,6 +64,7 @@ class ScipyHover:
 
     def __init__(self, problem: HoverProblem, c):
         self.model = problem.model
+        self.p_ref = problem.scales.power_W  # the objective in the problem's own power scale
         self.c = np.asarray(c, float)
         self.f = float(c[1])
         self.T = 1.0 / self.f
@@ -85,7 +85,7 @@ class ScipyHover:
         out = self._outputs(t, x, p)
         P = out["p_total"]
         lift = 2 * float(np.mean(out["force_inertial"] @ UP_INERTIAL)) / self.c[0]
-        return float(np.mean(P * P)) / P_REF**2, lift - 1.0
+        return float(np.mean(P * P)) / self.p_ref**2, lift - 1.0
 
     # (b) the seed's method: 50 wingbeats with solve_ivp, last one evaluated
     def time_march(self, xs):

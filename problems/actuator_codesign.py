@@ -23,7 +23,7 @@ import numpy as np
 
 from flapopt.cli._script import Parser, check_intervals, output_directory, run
 from flapopt.design.actuator_codesign import ActuatorCodesignProblem, ActuatorSpec
-from flapopt.design.passive_pitch import P_REF, PassivePitchProblem, PassivePitchSpec, hawkmoth_with_axis, summarise
+from flapopt.design.passive_pitch import PassivePitchProblem, PassivePitchSpec, hawkmoth_with_axis, summarise
 from flapopt.ocp import continuation
 from flapopt.stage.wing_drive import dc_motor_from_stage
 
@@ -73,7 +73,7 @@ def sweeps(ap, sol, n: int) -> dict:
 
         res = continuation(step, vals, anchor=vals[len(vals) // 2], start=sol, max_failures=2)
         out[name] = [{"value": float(v), "success": s.success,
-                      "power_rms_W": P_REF * math.sqrt(s.objective) if s.converged else None,
+                      "power_rms_W": ap.scales.power_W * math.sqrt(s.objective) if s.converged else None,
                       "floquet_max_abs": s.floquet_max_abs if s.converged else None} for v, s in res]
     return out
 

@@ -29,8 +29,6 @@ import numpy as np
 
 from flapopt.design.passive_pitch import (
     DEG,
-    P_REF,
-    RATE_REF,
     ArticulatedHover,
     PassivePitchProblem,
     PassivePitchSpec,
@@ -111,9 +109,9 @@ class ActuatorCodesignProblem(ArticulatedHover):
     def _angles(self, ocp: OCP, f):
         s = self.spec
         a = ocp.state("roll", unit="rad", bounds=(-s.amplitude_bound, s.amplitude_bound))
-        da = ocp.state("roll_rate", unit="rad/s", scale=RATE_REF)
+        da = ocp.state("roll_rate", unit="rad/s", scale=self.scales.rate)
         b = ocp.state("pitch", unit="rad", bounds=(-s.pitch_bound, s.pitch_bound))
-        db = ocp.state("pitch_rate", unit="rad/s", scale=RATE_REF)
+        db = ocp.state("pitch_rate", unit="rad/s", scale=self.scales.rate)
         return ca.vertcat(a, b, 0), ca.vertcat(da, db, 0), ca.DM.zeros(3)
 
     def _voltage(self, ocp: OCP, f, v_max):
@@ -175,8 +173,9 @@ class ActuatorCodesignProblem(ArticulatedHover):
 
     def _objective(self, ocp: OCP, out, T):
         if self.spec.measure == "electrical_mean":
-            e = ocp.integral(self._drive, name="electrical_energy", unit="J", scale=P_REF / self.insect.frequency)
-            ocp.minimize(e / T / P_REF)
+            p_s = self.scales.power_W
+            e = ocp.integral(self._drive, name="electrical_energy", unit="J", scale=p_s / self.insect.frequency)
+            ocp.minimize(e / T / p_s)
         else:
             super()._objective(ocp, out, T)
 

@@ -33,6 +33,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from flapopt.design.scales import scales_for
 from flapopt.errors import InputError, NoPeriodicSolution, check_choice
 from flapopt.model.constants import UP_INERTIAL, G
 from flapopt.model.kinematics import Fourier, Harmonic, Kinematics
@@ -44,12 +45,6 @@ FAMILIES = ("harmonic", "fourier", "free")
 OBJECTIVES = ("rms", "mean_positive", "peak")
 DEG = math.pi / 180.0
 
-# Typical magnitudes: the NLP works with value / scale (they shape Ipopt's path, not the optimum).
-P_REF = 0.05  # W: objective scale (the Table 5.1 hawkmoth's P_RMS is ≈ 0.05 W)
-Q_REF = 1e-5  # √kg·m: modal amplitude at the optimum
-DQ_REF = 300.0 * Q_REF  # √kg·m/s: modal rate ≈ Q_REF · ω for ω ≈ 2π·50 Hz
-W_REF = 2 * math.pi * 100.0  # rad/s: natural-frequency scale
-RATE_REF, ACCEL_REF, JERK_REF = 200.0, 5e4, 1e7  # rad/s, rad/s², rad/s³: free-family angle derivatives
 REVERSAL_CLEARANCE = 0.37
 """Grid offset (fraction of an interval): harmonic strokes reverse at t = T/4 and 3T/4, where the flow
 speed vanishes; with this offset no node falls there for any N (the aerodynamics are regularised there
@@ -140,6 +135,7 @@ class HoverProblem:
             wing = wing.rigid()
         self.model = WingModel(wing, self.insect.coefficients, added_mass=self.spec.added_mass)
         self.n_modes = self.model.n_modes
+        self.scales = scales_for(self.insect)  # typical magnitudes of this flier (flapopt.design.scales)
         self.ocp = self._declare()
         self.nlp = self.ocp.transcribe(intervals, degree, grid_offset=REVERSAL_CLEARANCE,
                                        ipopt_options=ipopt_options, kernels=kernels, compiled=compiled)
@@ -165,10 +161,10 @@ class HoverProblem:
         if n and s.optimise_natural_frequency:
             lo_hz, hi_hz = s.natural_frequency_bounds_hz
             w1 = ocp.variable("natural_frequency", unit="rad/s", bounds=(2 * math.pi * lo_hz, 2 * math.pi * hi_hz),
-                              scale=W_REF, guess=float(w0[0]))
+                              scale=self.scales.natural_frequency, guess=float(w0[0]))
             wn = w1 * ca.DM(w0 / w0[0])
-        q = ocp.state("q", n, unit="√kg·m", scale=Q_REF) if n else ca.SX(0, 1)
-        dq = ocp.state("dq", n, unit="√kg·m/s", scale=DQ_REF) if n else ca.SX(0, 1)
+        q = ocp.state("q", n, unit="√kg·m", scale=self.scales.modal_amplitude) if n else ca.SX(0, 1)
+        dq = ocp.state("dq", n, unit="√kg·m/s", scale=self.scales.modal_rate) if n else ca.SX(0, 1)
         out = self.model.function(theta=th, dtheta=dth, ddtheta=ddth, q=q, dq=dq, omega_n=wn,
                                   zeta=ca.repmat(zeta, n, 1))
         if n:
@@ -192,19 +188,20 @@ class HoverProblem:
         ocp.subject_to(2.0 * lift / T / (m_body * G) == 1.0, name="lift = weight")
         # Eq. 5.16 (and the alternative measures of the seed's discussion)
         terms = {}
+        p_s = self.scales.power_W
         if "rms" in s.weights:
             terms["rms"] = ocp.integral(P * P, name="power_squared", unit="W²·s",
-                                        scale=P_REF**2 / ins.frequency) / T / P_REF**2
+                                        scale=p_s**2 / ins.frequency) / T / p_s**2
         if "mean_positive" in s.weights:
             drive = -P
             pos = 0.5 * (drive + ca.sqrt(drive * drive + s.smoothing_W**2))  # smooth max(drive, 0)
             terms["mean_positive"] = ocp.integral(pos, name="positive_power", unit="J",
-                                                  scale=P_REF / ins.frequency) / T / P_REF
+                                                  scale=p_s / ins.frequency) / T / p_s
         if "peak" in s.weights:
-            pk = ocp.variable("peak_power", unit="W", bounds=(0.0, None), scale=P_REF, guess=2 * P_REF)
+            pk = ocp.variable("peak_power", unit="W", bounds=(0.0, None), scale=p_s, guess=2 * p_s)
             ocp.subject_to(P - pk <= 0, name="power <= peak")
             ocp.subject_to(-P - pk <= 0, name="-power <= peak")
-            terms["peak"] = pk / P_REF
+            terms["peak"] = pk / p_s
         ocp.minimize(sum(wt * terms[k] for k, wt in s.weights.items()))
         ocp.periodic(stability_states=["q", "dq"] if (s.family == "free" and n) else None)
         self._t = t
@@ -218,9 +215,9 @@ class HoverProblem:
             rb = (-s.rate_bound, s.rate_bound)
             ab = (-s.acceleration_bound, s.acceleration_bound)
             th = ocp.state("angles", 3, unit="rad", bounds=([-A, -A, -Ad], [A, A, Ad]))
-            dth = ocp.state("rates", 3, unit="rad/s", bounds=rb, scale=RATE_REF)
-            ddth = ocp.state("accelerations", 3, unit="rad/s²", bounds=ab, scale=ACCEL_REF)
-            jerk = ocp.control("jerk", 3, unit="rad/s³", bounds=(-s.jerk_bound, s.jerk_bound), scale=JERK_REF)
+            dth = ocp.state("rates", 3, unit="rad/s", bounds=rb, scale=self.scales.rate)
+            ddth = ocp.state("accelerations", 3, unit="rad/s²", bounds=ab, scale=self.scales.acceleration)
+            jerk = ocp.control("jerk", 3, unit="rad/s³", bounds=(-s.jerk_bound, s.jerk_bound), scale=self.scales.jerk)
             ocp.set_der(th, dth)
             ocp.set_der(dth, ddth)
             ocp.set_der(ddth, jerk)
@@ -273,7 +270,7 @@ class HoverProblem:
         pars = self.parameters(**(parameters or {}))
         vals = {"roll_amplitude": roll_amplitude, "pitch_amplitude": pitch_amplitude, "pitch_phase": pitch_phase,
                 "deviation_amplitude": deviation_amplitude, "deviation_phase": deviation_phase,
-                "natural_frequency": natural_frequency, "peak_power": 2 * P_REF}
+                "natural_frequency": natural_frequency, "peak_power": 2 * self.scales.power_W}
         if s.family == "fourier":
             for ang, (A, ph) in zip(("roll", "pitch", "deviation"),
                                     ((roll_amplitude, 0.0), (pitch_amplitude, pitch_phase),

@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from flapopt.analysis.periodic import integrate, periodic_orbit, resimulate
+from flapopt.design.scales import scales_for
 from flapopt.errors import InputError, NoPeriodicSolution, check_choice
 from flapopt.model.constants import UP_INERTIAL, G
 from flapopt.model.hinge import OUTPUTS, ArticulatedWingModel
@@ -39,9 +40,6 @@ from flapopt.model.wing import MassProperties, ModalData, SemiEllipse, Wing
 from flapopt.ocp import OCP, Solution
 
 DEG = math.pi / 180.0
-P_REF, Q_REF = 0.05, 1e-5
-DQ_REF, W_REF = 300.0 * Q_REF, 2 * math.pi * 100.0
-RATE_REF = 200.0  # rad/s
 K_REF, C_REF = 1e-4, 1e-7  # N·m/rad, N·m·s/rad
 REVERSAL_CLEARANCE = 0.37  # the hover problem's grid offset (no node at a stroke reversal)
 PARAMETER_RANGES = {"body_mass": (1e-7, 10.0), "frequency_hz": (0.1, 2000.0), "damping_ratio": (0.0, 1.0)}
@@ -167,6 +165,7 @@ class ArticulatedHover:
             wing = wing.rigid()
         self.model = ArticulatedWingModel(wing, self.insect.coefficients, free=self.free, added_mass=spec.added_mass)
         self.n_modes = self.model.n_modes
+        self.scales = scales_for(self.insect)  # typical magnitudes of this flier (flapopt.design.scales)
         self._rhs: dict[str, ca.SX] = {}
         self._out: dict = {}
         self.ocp = self._declare()
@@ -192,10 +191,10 @@ class ArticulatedHover:
         if n and s.optimise_natural_frequency:
             lo, hi = s.natural_frequency_bounds_hz
             w1 = ocp.variable("natural_frequency", unit="rad/s", bounds=(2 * math.pi * lo, 2 * math.pi * hi),
-                              scale=W_REF, guess=float(w0[0]))
+                              scale=self.scales.natural_frequency, guess=float(w0[0]))
             wn = w1 * ca.DM(w0 / w0[0])
-        q = ocp.state("q", n, unit="√kg·m", scale=Q_REF) if n else ca.SX(0, 1)
-        dq = ocp.state("dq", n, unit="√kg·m/s", scale=DQ_REF) if n else ca.SX(0, 1)
+        q = ocp.state("q", n, unit="√kg·m", scale=self.scales.modal_amplitude) if n else ca.SX(0, 1)
+        dq = ocp.state("dq", n, unit="√kg·m/s", scale=self.scales.modal_rate) if n else ca.SX(0, 1)
         joints = self._joints(ocp, th, dth, f)
         out = self.model.function(theta=th, dtheta=dth, ddtheta=ddth, q=q, dq=dq, omega_n=wn,
                                   zeta=ca.repmat(zeta, n, 1), **joints)
@@ -223,8 +222,9 @@ class ArticulatedHover:
 
     def _objective(self, ocp: OCP, out, T):
         P = self.power_expression(out)
-        ms = ocp.integral(P * P, name="power_squared", unit="W²·s", scale=P_REF**2 / self.insect.frequency)
-        ocp.minimize(ms / T / P_REF**2)
+        p_s = self.scales.power_W
+        ms = ocp.integral(P * P, name="power_squared", unit="W²·s", scale=p_s**2 / self.insect.frequency)
+        ocp.minimize(ms / T / p_s**2)
 
     def power_expression(self, out):
         """The power whose RMS is minimised (W): the drives' power P_drive."""
@@ -391,7 +391,7 @@ class PassivePitchProblem(ArticulatedHover):
         kin = Kinematics(Harmonic(a0, 0.0, f), Harmonic(0.0, 0.0, f), Harmonic(g0, pg, f), 1.0)
         ang, rate, acc = kin.symbolic(ocp.t)
         b = ocp.state("pitch", unit="rad", bounds=(-s.pitch_bound, s.pitch_bound))
-        db = ocp.state("pitch_rate", unit="rad/s", scale=RATE_REF)
+        db = ocp.state("pitch_rate", unit="rad/s", scale=self.scales.rate)
         return (ca.vertcat(ang[0], b, ang[2]), ca.vertcat(rate[0], db, rate[2]), ca.vertcat(acc[0], 0, acc[2]))
 
     def _joints(self, ocp: OCP, th, dth, f):

@@ -1,0 +1,71 @@
+"""Typical magnitudes of a hover problem for one insect: the NLP works with value / scale.
+
+Scales shape Ipopt's path and its stopping test, not the optimum — as long as they are of the order
+of the solution. Fixed at the Table 5.1 hawkmoth's values they are not for other fliers: a fruit
+fly's P_RMS (≈ 8 µW) against a 0.05 W power scale makes the objective ≈ 3·10⁻⁸, and Ipopt stops
+with the roll amplitude 1.2·10⁻⁴ rad short of the optimum (2·10⁻⁷ in P_RMS), where the hawkmoth
+and the bumblebee are converged to 10⁻¹⁰. So the scales are the hawkmoth's, multiplied by how the
+magnitudes move between fliers:
+
+* power: the actuator-disk (Froude) induced power (mg)^{3/2} / √(2 ρ π R²) — the weight W = mg,
+  span R, fluid density ρ;
+* modal amplitude: a tip deflection proportional to the span of a wing of mass m_w, q ∝ √m_w R
+  (the modal coordinates are mass-normalised, √kg·m); modal rates and angle rates ∝ f,
+  accelerations ∝ f², jerks ∝ f³; the natural frequency ∝ f.
+
+Each factor is a ratio to the same expression evaluated for the reference flier
+(:func:`flapopt.model.presets.hawkmoth_ch5`), so for it the scales are exactly the reference values
+below and its NLP is unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+from flapopt.model.constants import G
+from flapopt.model.presets import Insect, hawkmoth_ch5
+
+REFERENCE = {"power_W": 0.05, "modal_amplitude": 1e-5, "modal_rate": 300.0 * 1e-5,
+             "natural_frequency": 2 * math.pi * 100.0, "rate": 200.0, "acceleration": 5e4, "jerk": 1e7}
+"""The reference flier's scales (SI): P_RMS ≈ 0.05 W, modal amplitude at the optimum, modal rate ≈ amplitude ·
+2π·50 Hz, ω₁ ≈ 2π·100 Hz, and the angle derivatives of a 25 Hz wingbeat (rad/s, rad/s², rad/s³)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Scales:
+    """Scales of one flier (SI units; see the module docstring)."""
+
+    power_W: float
+    modal_amplitude: float  # √kg·m
+    modal_rate: float  # √kg·m/s
+    natural_frequency: float  # rad/s
+    rate: float  # rad/s
+    acceleration: float  # rad/s²
+    jerk: float  # rad/s³
+
+
+def _magnitudes(insect: Insect) -> tuple[float, float, float]:
+    """(induced power W, deflection amplitude √kg·m, frequency Hz), up to constant factors."""
+    W = insect.body_mass * G
+    R = insect.wing.planform.span
+    rho = insect.coefficients.fluid_density or 1.0  # a vacuum has no induced power: keep the mass scaling
+    power = W ** 1.5 / math.sqrt(2.0 * rho * math.pi * R * R)
+    return power, math.sqrt(insect.wing.mass.mass) * R, insect.frequency
+
+
+@functools.lru_cache(maxsize=1)
+def _reference() -> tuple[float, float, float]:
+    return _magnitudes(hawkmoth_ch5())
+
+
+def scales_for(insect: Insect) -> Scales:
+    """The scales of ``insect``'s hover problem: the reference values times the flier's ratios."""
+    p, q, f = _magnitudes(insect)
+    p0, q0, f0 = _reference()
+    rp, rq, rf = p / p0, q / q0, f / f0
+    ref = REFERENCE
+    return Scales(power_W=ref["power_W"] * rp, modal_amplitude=ref["modal_amplitude"] * rq,
+                  modal_rate=ref["modal_rate"] * rq * rf, natural_frequency=ref["natural_frequency"] * rf,
+                  rate=ref["rate"] * rf, acceleration=ref["acceleration"] * rf ** 2, jerk=ref["jerk"] * rf ** 3)
