@@ -21,7 +21,8 @@ import sys
 import numpy as np
 
 from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
-from flapopt.design.hover import PARAMETER_RANGES, HoverProblem, HoverSpec, summarise
+from flapopt.design.declarations import PARAMETER_RANGES
+from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search, search_report
 from flapopt.design.hover_sweeps import sweep_natural_frequency
 from flapopt.errors import check_choice

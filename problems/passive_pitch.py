@@ -20,11 +20,11 @@ import sys
 import numpy as np
 
 from flapopt.cli._script import Parser, check_intervals, output_directory, run
+from flapopt.design.declarations import PARAMETER_RANGES
 from flapopt.design.hover import HoverProblem, HoverSpec
 from flapopt.design.hover import summarise as hover_summary
 from flapopt.design.passive_pitch import (
     AXES,
-    PARAMETER_RANGES,
     PassivePitchProblem,
     PassivePitchSpec,
     hawkmoth_with_axis,

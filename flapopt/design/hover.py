@@ -33,6 +33,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from flapopt.design.declarations import REVERSAL_CLEARANCE, declare_flier, declare_modes
 from flapopt.design.scales import scales_for
 from flapopt.errors import InputError, NoPeriodicSolution, check_choice
 from flapopt.model.constants import UP_INERTIAL, G
@@ -44,14 +45,6 @@ from flapopt.ocp import OCP, Solution
 FAMILIES = ("harmonic", "fourier", "free")
 OBJECTIVES = ("rms", "mean_positive", "peak")
 DEG = math.pi / 180.0
-
-REVERSAL_CLEARANCE = 0.37
-"""Grid offset (fraction of an interval): harmonic strokes reverse at t = T/4 and 3T/4, where the flow
-speed vanishes; with this offset no node falls there for any N (the aerodynamics are regularised there
-as well, :mod:`flapopt.model.aero`)."""
-PARAMETER_RANGES = {"body_mass": (1e-7, 10.0), "frequency_hz": (0.1, 2000.0), "damping_ratio": (0.0, 1.0)}
-"""Allowed physical ranges of the fixed parameters (kg, Hz, –): insects and insect-scale robots."""
-
 
 @dataclasses.dataclass(frozen=True)
 class HoverSpec:
@@ -145,26 +138,12 @@ class HoverProblem:
         s, n, ins = self.spec, self.n_modes, self.insect
         ocp = OCP("hover")
         t = ocp.t
-        lo, hi = PARAMETER_RANGES["body_mass"]
-        m_body = ocp.parameter("body_mass", value=ins.body_mass, unit="kg", bounds=(lo, hi))
-        lo, hi = PARAMETER_RANGES["frequency_hz"]
-        f = ocp.parameter("frequency_hz", value=ins.frequency, unit="Hz", bounds=(lo, hi))
-        zeta0 = float(ins.wing.modes.damping_ratio[0]) if ins.wing.modes is not None else 0.0
-        zeta = ocp.parameter("damping_ratio", value=zeta0, bounds=PARAMETER_RANGES["damping_ratio"])
-        ocp.set_horizon(1.0 / f)  # one wingbeat
+        m_body, f, zeta = declare_flier(ocp, ins)  # one wingbeat
         T = ocp.T
         # kinematics: the angles (θ, θ̇, θ̈) of the family
         th, dth, ddth = self._kinematics(ocp, f)
         # the wing: natural frequency (all modes scale with ω₁, ω ∝ √E) and modal states
-        w0, _ = self.model.modal_parameters()
-        wn = ca.DM(w0)
-        if n and s.optimise_natural_frequency:
-            lo_hz, hi_hz = s.natural_frequency_bounds_hz
-            w1 = ocp.variable("natural_frequency", unit="rad/s", bounds=(2 * math.pi * lo_hz, 2 * math.pi * hi_hz),
-                              scale=self.scales.natural_frequency, guess=float(w0[0]))
-            wn = w1 * ca.DM(w0 / w0[0])
-        q = ocp.state("q", n, unit="√kg·m", scale=self.scales.modal_amplitude) if n else ca.SX(0, 1)
-        dq = ocp.state("dq", n, unit="√kg·m/s", scale=self.scales.modal_rate) if n else ca.SX(0, 1)
+        wn, q, dq = declare_modes(ocp, self.model, s, self.scales)
         out = self.model.function(theta=th, dtheta=dth, ddtheta=ddth, q=q, dq=dq, omega_n=wn,
                                   zeta=ca.repmat(zeta, n, 1))
         if n:

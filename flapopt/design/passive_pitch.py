@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from flapopt.analysis.periodic import integrate, periodic_orbit, resimulate
+from flapopt.design.declarations import REVERSAL_CLEARANCE, declare_flier, declare_modes
 from flapopt.design.scales import scales_for
 from flapopt.errors import InputError, NoPeriodicSolution, check_choice
 from flapopt.model.constants import UP_INERTIAL, G
@@ -41,8 +42,6 @@ from flapopt.ocp import OCP, Solution
 
 DEG = math.pi / 180.0
 K_REF, C_REF = 1e-4, 1e-7  # N·m/rad, N·m·s/rad
-REVERSAL_CLEARANCE = 0.37  # the hover problem's grid offset (no node at a stroke reversal)
-PARAMETER_RANGES = {"body_mass": (1e-7, 10.0), "frequency_hz": (0.1, 2000.0), "damping_ratio": (0.0, 1.0)}
 RESTS = ("constant", "harmonic")
 BEAM_MODE_CENTROID = 0.6553595655420735
 """∫ r φ c dr / ∫ φ c dr / R for the first clamped-free Euler-beam mode on the semi-elliptic chord:
@@ -179,22 +178,10 @@ class ArticulatedHover:
     def _declare(self) -> OCP:
         s, n, ins = self.spec, self.n_modes, self.insect
         ocp = OCP(self.name)
-        m_body = ocp.parameter("body_mass", value=ins.body_mass, unit="kg", bounds=PARAMETER_RANGES["body_mass"])
-        f = ocp.parameter("frequency_hz", value=ins.frequency, unit="Hz", bounds=PARAMETER_RANGES["frequency_hz"])
-        zeta0 = float(ins.wing.modes.damping_ratio[0]) if ins.wing.modes is not None else 0.0
-        zeta = ocp.parameter("damping_ratio", value=zeta0, bounds=PARAMETER_RANGES["damping_ratio"])
-        ocp.set_horizon(1.0 / f)
+        m_body, f, zeta = declare_flier(ocp, ins)
         T = ocp.T
         th, dth, ddth = self._angles(ocp, f)
-        w0, _ = self.model.modal_parameters()
-        wn = ca.DM(w0)
-        if n and s.optimise_natural_frequency:
-            lo, hi = s.natural_frequency_bounds_hz
-            w1 = ocp.variable("natural_frequency", unit="rad/s", bounds=(2 * math.pi * lo, 2 * math.pi * hi),
-                              scale=self.scales.natural_frequency, guess=float(w0[0]))
-            wn = w1 * ca.DM(w0 / w0[0])
-        q = ocp.state("q", n, unit="√kg·m", scale=self.scales.modal_amplitude) if n else ca.SX(0, 1)
-        dq = ocp.state("dq", n, unit="√kg·m/s", scale=self.scales.modal_rate) if n else ca.SX(0, 1)
+        wn, q, dq = declare_modes(ocp, self.model, s, self.scales)
         joints = self._joints(ocp, th, dth, f)
         out = self.model.function(theta=th, dtheta=dth, ddtheta=ddth, q=q, dq=dq, omega_n=wn,
                                   zeta=ca.repmat(zeta, n, 1), **joints)

@@ -44,7 +44,8 @@ import math
 import casadi as ca
 import numpy as np
 
-from flapopt.design.hover import DEG, REVERSAL_CLEARANCE, canonical_harmonic
+from flapopt.design.declarations import PARAMETER_RANGES, REVERSAL_CLEARANCE
+from flapopt.design.hover import DEG, canonical_harmonic
 from flapopt.design.wing_structure import (
     MapSource,
     RigidSource,
@@ -256,9 +257,10 @@ class WingDesignProblem:
     def _declare(self) -> OCP:
         s, n, fl = self.spec, self.n_modes, self.flier
         ocp = OCP("wing co-design")
-        f = ocp.parameter("frequency_hz", value=fl.frequency, unit="Hz", bounds=(0.1, 2000.0))
+        f = ocp.parameter("frequency_hz", value=fl.frequency, unit="Hz", bounds=PARAMETER_RANGES["frequency_hz"])
         m_fus = ocp.parameter("fuselage_mass", value=self.fuselage_mass, unit="kg", bounds=(1e-9, 10.0))
-        zeta = ocp.parameter("damping_ratio", value=self.definition.damping_ratio, bounds=(0.0, 1.0))
+        zeta = ocp.parameter("damping_ratio", value=self.definition.damping_ratio,
+                             bounds=PARAMETER_RANGES["damping_ratio"])
         f_eps = ocp.parameter("strain_limit_factor", value=s.strain_limit_factor, bounds=STRAIN_FACTOR_RANGE)
         f_def = ocp.parameter("deflection_limit", value=s.deflection_limit, bounds=DEFLECTION_LIMIT_RANGE)
         ocp.set_horizon(1.0 / f)
