@@ -86,9 +86,11 @@ def test_fatrop_on_interpreted_kernels():
 
 def test_fatrop_fixed_variable_and_failed_solve_are_results(osc):
     nlp, ref = osc
+    # fixed statics are not given to fatrop (it stalls there on some CPUs): Ipopt solves them, and says so
     fixed = nlp.solve(solver="fatrop", fix={"k": 1.5})
     assert fixed.converged and fixed.variables["k"] == pytest.approx(1.5, abs=1e-12)
     assert fixed.objective == pytest.approx(nlp.solve(fix={"k": 1.5}).objective, rel=1e-8)
+    assert "k" in fixed.stats["fatrop_skipped"] and fixed.stats.get("solver") != "fatrop"
     short = nlp.solve(solver="fatrop", max_iter=1, guess={"k": 9.0})
     assert not short.converged and short.status.startswith("fatrop:")
 
@@ -145,11 +147,12 @@ def test_global_search_finds_the_same_best_with_either_solver():
     from flapopt.design.hover_search import global_search
 
     hp = HoverProblem()
-    a = global_search(hp, starts=6, seed=0)  # default: the ω₁-free solves on fatrop
-    b = global_search(hp, starts=6, seed=0, solver="ipopt")
+    a = global_search(hp, starts=6, seed=0, solver="fatrop")  # opt-in: the ω₁-free solves on fatrop
+    b = global_search(hp, starts=6, seed=0)  # default ("auto"): Ipopt, the same answer on every machine
     assert a.best.objective == pytest.approx(b.best.objective, rel=1e-8)
     assert a.best.stable and b.best.stable
-    assert any(c["result"].stats.get("solver") == "fatrop" for c in a.candidates)
+    on_fatrop = [c["result"] for c in a.candidates if c["result"].stats.get("solver") == "fatrop"]
+    assert on_fatrop and all(r.stats["verified_by"] == "ipopt" for r in on_fatrop)
     assert not any(c["result"].stats.get("solver") == "fatrop" for c in b.candidates)
 
 
@@ -164,8 +167,14 @@ def test_hover_batch_factory_runs_cold_cases_on_fatrop():
     with pytest.raises(InputError, match="solver must be one of ipopt, fatrop"):
         mod.build_problem(solver="knitro")
     fat, ipo = mod.build_problem(solver="fatrop"), mod.build_problem()
-    a, b = (p.solve({"natural_frequency_hz": 90.0}, start=1, seed=3) for p in (fat, ipo))
-    assert a.converged and a.stats.get("solver") == "fatrop" and b.stats.get("solver") is None
-    assert a.objective == pytest.approx(b.objective, rel=1e-8)
+    a, b = (p.solve({}, start=1, seed=3) for p in (fat, ipo))  # ω₁ free: on fatrop, verified by Ipopt
+    assert a.converged and a.stats.get("solver") == "fatrop" and a.stats["verified_by"] == "ipopt"
+    assert b.converged and b.stats.get("solver") is None
+    # from one start the two solvers may reach different local optima; what fatrop returns is an optimum of the
+    # same NLP: stationary (Ipopt's own derivative functions), and Ipopt started at it stays there
+    assert kkt_residual(ipo.problem.nlp, a) < 1e-6
+    assert ipo.problem.nlp.solve(guess=a.w, parameters=a.parameters).objective == pytest.approx(a.objective, rel=1e-8)
+    fixed = fat.solve({"natural_frequency_hz": 90.0}, start=1, seed=3)  # a fixed ω₁ is Ipopt's
+    assert fixed.converged and "natural_frequency" in fixed.stats["fatrop_skipped"]
     warm = fat.solve({"natural_frequency_hz": 95.0}, start=1, seed=3, warm_start=a)  # warm steps stay on Ipopt
     assert warm.converged and warm.stats.get("solver") is None

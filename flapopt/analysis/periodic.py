@@ -14,6 +14,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
+from flapopt.analysis import cvodes
 from flapopt.errors import InputError, NoPeriodicSolution
 
 TOL = {"abstol": 1e-12, "reltol": 1e-10, "max_num_steps": 500000}
@@ -32,7 +33,8 @@ def integrator(rhs: ca.Function, t0: float, times) -> ca.Function:
     nx = _check_rhs(rhs)
     t, x = ca.SX.sym("t"), ca.SX.sym("x", nx)
     dae = {"t": t, "x": x, "ode": rhs(t, x)}
-    return ca.integrator("F", "cvodes", dae, float(t0), [float(v) for v in np.atleast_1d(times)], TOL)
+    return ca.integrator("F", "cvodes", dae, float(t0), [float(v) for v in np.atleast_1d(times)],
+                         {**TOL, **cvodes.OPTIONS})
 
 
 def integrate(rhs: ca.Function, x0, t0: float, times) -> np.ndarray:
@@ -41,7 +43,7 @@ def integrate(rhs: ca.Function, x0, t0: float, times) -> np.ndarray:
     if np.any(np.diff(times) <= 0) or times[0] <= t0:
         raise InputError("times must be increasing and after t0")
     F = integrator(rhs, t0, times)
-    return np.asarray(F(x0=np.asarray(x0, float))["xf"], float).T
+    return np.asarray(cvodes.call(F, x0=np.asarray(x0, float))["xf"], float).T
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +80,7 @@ def periodic_orbit(rhs: ca.Function, x0, t0: float, period: float, *, scale=None
     res = np.inf
     history = []
     for it in range(1, max_iter + 1):
-        xT_, Phi = (np.asarray(v, float) for v in G(x))
+        xT_, Phi = (np.asarray(v, float) for v in cvodes.call(G, x))
         r = xT_.ravel() - x
         res = float(np.max(np.abs(r / sc)))
         history.append(res)

@@ -17,6 +17,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
+from flapopt.analysis import cvodes
 from flapopt.errors import InputError, NoPeriodicSolution, check_positive
 from flapopt.model.kinematics import Kinematics
 from flapopt.model.wing_model import WingModel
@@ -47,8 +48,8 @@ def integrate(model: WingModel, kinematics: Kinematics, x0, t_out, *, omega_n=No
         raise InputError("t_out must be increasing and not before t0")
     dae = modal_ode(model, kinematics, omega_n, zeta)
     grid = list(t_out) if t_out[0] > t0 else list(t_out[1:])
-    F = ca.integrator("F", "cvodes", dae, t0, grid, _TOL)
-    xs = np.asarray(F(x0=np.asarray(x0, float))["xf"], dtype=float).T
+    F = ca.integrator("F", "cvodes", dae, t0, grid, {**_TOL, **cvodes.OPTIONS})
+    xs = np.asarray(cvodes.call(F, x0=np.asarray(x0, float))["xf"], dtype=float).T
     if t_out[0] == t0:
         xs = np.vstack([np.asarray(x0, float)[None, :], xs])
     return xs
@@ -87,11 +88,11 @@ def periodic_steady_state(model: WingModel, kinematics: Kinematics, *, omega_n=N
     T = kinematics.period
     check_positive("period", T, allow_symbolic=False)
     n2 = dae["x"].shape[0]
-    F = ca.integrator("F", "cvodes", dae, 0.0, T, _TOL)
+    F = ca.integrator("F", "cvodes", dae, 0.0, T, {**_TOL, **cvodes.OPTIONS})
     x0s = ca.MX.sym("x0", n2)
     xT = F(x0=x0s)["xf"]
     G = ca.Function("G", [x0s], [xT, ca.jacobian(xT, x0s)])
-    xp, Phi = G(np.zeros(n2))
+    xp, Phi = cvodes.call(G, np.zeros(n2))
     xp = np.asarray(xp, float).ravel()
     Phi = np.asarray(Phi, float)
     A = np.eye(n2) - Phi

@@ -28,7 +28,6 @@ from flapopt.design.hover import HoverProblem, canonical_harmonic
 from flapopt.errors import check_choice
 from flapopt.ocp import Solution, sweep
 from flapopt.ocp.parallel import solve_many
-from flapopt.ocp.stagewise import available as stagewise_available
 
 CONTINUATION_MAX_ITER = 15
 """Iteration limit of one warm-started continuation step (converged steps take 4–12)."""
@@ -101,9 +100,13 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
         Worker processes for the ω₁-free solves (:func:`flapopt.ocp.parallel.solve_many`); the
         result does not depend on it.
     solver : {"auto", "ipopt", "fatrop"}
-        Solver of the ω₁-free (cold) solves: fatrop on the stage-wise form is ≈ 2× faster there
-        (``docs/performance.md``); a start fatrop does not converge from is solved again by Ipopt.
-        ``"auto"``: fatrop where this CasADi has it and the problem has states, else Ipopt. The
+        Solver of the ω₁-free (cold) solves. ``"auto"`` (the default) is Ipopt: the search's answer
+        is then the same on every machine (``docs/developer.md``, *Machine independence*).
+        ``"fatrop"`` opts in to fatrop on the stage-wise form, ≈ 2× faster per cold solve
+        (``docs/performance.md``): every fatrop optimum is verified by Ipopt, and a start fatrop does
+        not converge from is solved again by Ipopt — but fatrop's iterates depend on the CPU's
+        linear-algebra kernels, so a start may end in another local optimum on another machine, and
+        the search's best (and how many starts it runs before it is confirmed) can differ. The
         continuation's warm steps always use Ipopt (primal–dual warm starts, which fatrop has not).
     """
     check_choice("strategy", strategy, ("seeded", "random"))
@@ -184,7 +187,7 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
         return sum(abs(o - best) <= 1e-6 * abs(best) for o in objs) >= confirm
 
     if solver == "auto":
-        solver = "fatrop" if stagewise_available() and problem.nlp.kernels is not None and problem.nlp.nx else "ipopt"
+        solver = "ipopt"
     if solver == "fatrop":
         problem.nlp.stagewise().solver(max_iter)  # built here once, inherited by the forked workers
     sols = solve_many(solve, tasks, nlp=problem.nlp, workers=workers, stop=confirmed)

@@ -44,6 +44,26 @@ IPOPT_DEFAULTS = {
     "ipopt.acceptable_tol": 1e-7, "ipopt.max_iter": 500, "ipopt.mu_strategy": "adaptive",
 }
 SOLVERS = ("ipopt", "fatrop")
+SOLVE_TIME_LIMIT_S = 600.0
+"""Default wall-clock limit of one Ipopt solve (s): a hover solve takes 0.02–2 s, the largest grids a
+script accepts a few minutes; past it the solve ends with status ``Maximum_WallTime_Exceeded`` (a
+failed result, not a hang). Override per NLP with ``ipopt_options={"ipopt.max_wall_time": s}`` or for
+every solve of a process with the environment variable ``FLAPOPT_SOLVE_TIME_LIMIT_S``."""
+TIME_LIMIT_ENV = "FLAPOPT_SOLVE_TIME_LIMIT_S"
+
+
+def solve_time_limit_s() -> float:
+    """The wall-clock limit of one solve: ``$FLAPOPT_SOLVE_TIME_LIMIT_S`` or :data:`SOLVE_TIME_LIMIT_S`."""
+    raw = os.environ.get(TIME_LIMIT_ENV)
+    if raw is None or raw.strip() == "":
+        return SOLVE_TIME_LIMIT_S
+    try:
+        value = float(raw)
+    except ValueError:
+        value = float("nan")
+    if not (1.0 <= value <= 1e7):
+        raise InputError(f"environment variable {TIME_LIMIT_ENV} must be a number of seconds in [1, 1e7], got {raw!r}")
+    return value
 WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                       "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6}
 # a start from another grid's solution is near the optimum, not at it: the interior-point barrier and the
@@ -107,7 +127,7 @@ class Collocation:
         self.scheme = scheme or CollocationScheme()
         self.grid_offset = float(grid_offset)
         self.path_at_ends = bool(path_at_ends)
-        self.options = {**IPOPT_DEFAULTS, **(ipopt_options or {})}
+        self.options = {**IPOPT_DEFAULTS, "ipopt.max_wall_time": solve_time_limit_s(), **(ipopt_options or {})}
         required = compiled == "required" or kernels == "required"
         mode = _kernel_mode(kernels, compiled)
         t0 = time.perf_counter()
@@ -484,8 +504,7 @@ class Collocation:
             w0 = self._guess_vector(guess, parameters)
         w0 = self._feasible_start(w0, lbw, ubw, c)
         if solver == "fatrop":
-            return self.stagewise().solve(w0, c, lbw, ubw, int(self.options["ipopt.max_iter"]) if max_iter is None
-                                          else int(max_iter))
+            return self._solve_fatrop(w0, c, lbw, ubw, max_iter, parameters, bnd)
         if max_iter is not None and int(max_iter) == int(self.options["ipopt.max_iter"]):
             max_iter = None
         key = (kind, None if max_iter is None else int(max_iter))
@@ -503,6 +522,43 @@ class Collocation:
             return Solution.failed(self, f"exception: {exc}", c, w0)
         elapsed = time.perf_counter() - t0
         return Solution.from_nlp(self, sol, stats, c, lbw, ubw, elapsed)
+
+    def _solve_fatrop(self, w0, c, lbw, ubw, max_iter, parameters, bnd) -> Solution:
+        """fatrop on the stage-wise form, then Ipopt warm-started from fatrop's primal and dual to verify.
+
+        fatrop's linear algebra picks CPU-specific kernels (blasfeo), so its iterates — and whether it
+        converges — differ between machines. Two rules make the result machine-independent:
+
+        * a converged fatrop point is accepted only after Ipopt, warm-started from its primal and dual,
+          confirms it (usually 0–2 iterations): the returned optimum is a KKT point to Ipopt's own
+          tolerance; if Ipopt does not confirm it, the result is a failed solve;
+        * a solve with a fixed static (lb = ub, ``fix=``) is not given to fatrop at all: on some CPUs it
+          stalls there (``SOLVER_RET_UNKNOWN`` after ``max_iter``, measured on an AMD EPYC with
+          casadi 3.8.2, also with the fixed value as an equality row or a narrow box), so Ipopt solves
+          it and ``stats["fatrop_skipped"]`` says why.
+        """
+        limit = int(self.options["ipopt.max_iter"]) if max_iter is None else int(max_iter)
+        if self.nv:
+            v = self.idx["v"][:, 0]
+            entries = [nm for nm in self.ocp.names("variable") for _ in range(self.ocp.declared(nm).size)]
+            fixed = sorted({entries[i] for i in np.flatnonzero(lbw[v] == ubw[v])})
+            if fixed:
+                sol = self.solve(parameters=parameters, guess=w0, bounds=bnd, max_iter=limit)
+                sol.stats["fatrop_skipped"] = f"fixed static variables ({', '.join(fixed)}) are solved by Ipopt"
+                return sol
+        first = self.stagewise().solve(w0, c, lbw, ubw, limit)
+        if not first.converged:
+            return first
+        final = self.solve(parameters=parameters, warm=first, bounds=bnd, max_iter=max(limit - first.iterations, 1))
+        if not final.converged:  # the fatrop point is no KKT point of this NLP to Ipopt's tolerance
+            first.status = f"fatrop: not verified by Ipopt ({final.status})"
+            first.converged = False
+            return first
+        final.stats.update(solver="fatrop", verified_by="ipopt", fatrop_iterations=first.iterations,
+                           verify_iterations=final.iterations)
+        final.iterations += first.iterations
+        final.timings["solve_s"] = first.timings.get("solve_s", 0.0) + final.timings.get("solve_s", 0.0)
+        return final
 
     def stagewise(self):
         """The stage-wise form of this NLP for fatrop (:class:`flapopt.ocp.stagewise.StagewiseForm`),

@@ -1,0 +1,184 @@
+"""Reading the files a user names: one gate for every text input (wing files, stage parameters, batch
+specs, FE meshes, measurement files).
+
+Every reader goes through :func:`read_input_bytes` / :func:`read_input_text` / :func:`load_toml`, so the
+same rules hold everywhere and are written once (``docs/conventions.md``, *Input files*):
+
+* only regular files are read: a FIFO, a device (``/dev/zero``), a socket or a directory is refused
+  with one line before anything is read (opened non-blocking, so a FIFO with no writer cannot hang);
+* a file larger than :data:`MAX_INPUT_BYTES` is refused (a text input of flapopt is kilobytes);
+* text is UTF-8; a UTF-8 byte-order mark is accepted and dropped; a UTF-16/32 byte-order mark, or
+  any byte sequence that is not UTF-8, is refused naming the file, the line and the byte offset;
+* brackets nested deeper than :data:`MAX_NESTING` are refused before parsing (the standard TOML and
+  JSON parsers recurse and would end in a ``RecursionError``);
+* a TOML error names the file and keeps the parser's line and column ("Cannot overwrite a value"
+  is a duplicate key, and said so).
+
+All refusals are :class:`~flapopt.errors.InputError` (the CLI: exit status 2, one line).
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import stat
+import tomllib
+from pathlib import Path
+
+from flapopt.errors import InputError
+
+__all__ = ["MAX_INPUT_BYTES", "MAX_NESTING", "read_input_bytes", "read_input_text", "check_nesting", "loads_toml",
+           "load_toml"]
+
+MAX_INPUT_BYTES = 64 * 1024 * 1024
+"""Largest input file read (64 MiB): an FE mesh export of 10⁵ nodes is a few MiB."""
+
+MAX_NESTING = 100
+"""Deepest bracket nesting accepted in a TOML or JSON input (a wing or batch file nests 3 or 4 deep)."""
+
+_BOMS = {b"\xff\xfe\x00\x00": "UTF-32", b"\x00\x00\xfe\xff": "UTF-32", b"\xff\xfe": "UTF-16",
+         b"\xfe\xff": "UTF-16"}
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISCHR(mode):
+        return "a character device"
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def read_input_bytes(name: str, path, *, max_bytes: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of the regular file ``path``, or :class:`InputError` naming ``name`` and the path.
+
+    Parameters
+    ----------
+    name : str
+        What the file is, for the message ("wing file", "--spec").
+    path : str or os.PathLike
+    max_bytes : int
+        Refuse files larger than this.
+    """
+    p = str(path)
+    if p == "":
+        raise InputError(f"{name}: an empty path was given; give a file name")
+    try:
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise InputError(f"{name} {p!r}: file not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{name} {p!r} is a directory, not a file") from None
+    except OSError as exc:
+        if exc.errno == errno.ENXIO:  # a socket
+            raise InputError(f"{name} {p!r} is a socket, not a regular file") from None
+        raise InputError(f"{name} {p!r}: cannot read ({exc.strerror or exc})") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"{name} {p!r} is {_kind(st.st_mode)}; give a regular file")
+        if st.st_size > max_bytes:
+            raise InputError(f"{name} {p!r} is {st.st_size} bytes; input files are limited to {max_bytes} bytes")
+        os.set_blocking(fd, True)
+        chunks, total = [], 0
+        while True:
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                break
+            total += len(chunk)
+            if total > max_bytes:  # grew while being read
+                raise InputError(f"{name} {p!r} is larger than the {max_bytes}-byte limit for input files")
+            chunks.append(chunk)
+        return b"".join(chunks)
+    except OSError as exc:
+        raise InputError(f"{name} {p!r}: cannot read ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+
+
+def decode_text(where: str, data: bytes) -> str:
+    """``data`` as UTF-8 text (a UTF-8 BOM dropped), or :class:`InputError` naming line and byte offset."""
+    for bom, enc in _BOMS.items():
+        if data.startswith(bom):
+            raise InputError(f"{where}: the file is {enc} text (byte-order mark at offset 0); save it as UTF-8")
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputError(f"{where}, line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+                         f"{exc.start}); save the file as UTF-8") from None
+
+
+def read_input_text(name: str, path, *, max_bytes: int = MAX_INPUT_BYTES) -> str:
+    """The UTF-8 text of the regular file ``path`` (see the module docstring for the rules)."""
+    data = read_input_bytes(name, path, max_bytes=max_bytes)
+    return decode_text(f"{name} {str(path)!r}", data)
+
+
+def check_nesting(where: str, text: str, *, max_depth: int = MAX_NESTING, comment: str | None = "#") -> None:
+    """Refuse ``text`` whose ``[`` / ``{`` brackets nest deeper than ``max_depth`` (strings skipped).
+
+    A linear scan, so a 20 000-deep array costs microseconds instead of a ``RecursionError`` in the
+    parser. Quotes ``"`` and ``'`` (TOML's literal strings) delimit strings; ``comment`` starts a
+    comment to the end of the line (``None`` for JSON).
+    """
+    depth, i, n = 0, 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch in "\"'":
+            triple = text.startswith(ch * 3, i)
+            if triple:
+                j = text.find(ch * 3, i + 3)
+                i = n if j < 0 else j + 3
+                continue
+            j = i + 1
+            while j < n and text[j] not in (ch, "\n"):
+                j += 2 if (ch == '"' and text[j] == "\\") else 1
+            i = j + 1
+            continue
+        if comment is not None and ch == comment:
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        if ch in "[{":
+            depth += 1
+            if depth > max_depth:
+                line = text.count("\n", 0, i) + 1
+                raise InputError(f"{where}, line {line}: brackets nested more than {max_depth} deep; "
+                                 "flapopt's input files nest a few levels")
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        i += 1
+
+
+def loads_toml(where: str, text: str) -> dict:
+    """Parse TOML ``text``; errors name ``where`` (the file) and keep the parser's line and column."""
+    check_nesting(where, text)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        if msg.startswith("Cannot overwrite a value") or msg.startswith("Cannot declare"):
+            msg += " (a key or table defined twice)"
+        raise InputError(f"{where}: not valid TOML: {msg}") from None
+    except RecursionError:  # pragma: no cover - check_nesting refuses this first
+        raise InputError(f"{where}: nested too deeply to parse") from None
+
+
+def load_toml(name: str, path) -> dict:
+    """Read and parse the TOML file ``path`` under the rules of this module."""
+    return loads_toml(f"{name} {str(path)!r}", read_input_text(name, path))
+
+
+def as_path(name: str, path) -> Path:
+    """``path`` as a Path, refusing an empty string (``Path("")`` is the current directory)."""
+    if path is None or str(path).strip() == "":
+        raise InputError(f"{name}: an empty path was given; give a file or folder name")
+    return Path(path)
