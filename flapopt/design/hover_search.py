@@ -47,6 +47,27 @@ class SearchResult:
     starts_at_best: int
     wall_time_s: float
 
+    def diagnosis(self) -> str:
+        """One line on why no stable optimum was found (empty when one was): an infeasible lift
+        constraint, only unstable optima, or solves that ended without converging."""
+        if self.best is not None:
+            return ""
+        runs = [c["result"] for c in self.candidates] + [r["result"] for r in self.sweep]
+        n = len(runs)
+        converged = [r for r in runs if r.converged]
+        if converged:
+            mu = min(r.floquet_max_abs for r in converged)
+            return (f"{len(converged)} of {n} solves converged, every optimum Floquet-unstable (smallest |mu| "
+                    f"{mu:.3g}): no stable hover orbit near these starts; try more starts or another "
+                    "natural-frequency range")
+        infeasible = sum(r.status == "Infeasible_Problem_Detected" for r in runs)
+        if infeasible and infeasible >= n / 2:
+            return (f"the lift constraint looks infeasible: {infeasible} of {n} solves ended locally infeasible "
+                    "(Ipopt found no kinematics within the bounds that lift the weight; check body mass, flapping "
+                    f"frequency and wing size), the other {n - infeasible} did not converge")
+        statuses = sorted({r.status for r in runs})
+        return f"none of {n} solves converged ({', '.join(statuses)}); try more starts or other bounds"
+
 
 def _record(res: Solution, origin: str) -> dict:
     mu = res.floquet_max_abs if res.converged else float("nan")
