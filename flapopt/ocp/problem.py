@@ -192,10 +192,15 @@ class OCP:
         """Declare a state; ``start``/``end`` fix its value at t₀/t_f. Returns its symbol (shape, 1)."""
         x = self._declare("state", name, shape, unit=unit, bounds=bounds, scale=scale, guess=guess,
                           description=description)
-        if start is not None:
-            self.subject_to(self.at_t0(x) == _vec(f"start of {name!r}", start, x.numel(), 0.0), name=f"{name}(t0)")
-        if end is not None:
-            self.subject_to(self.at_tf(x) == _vec(f"end of {name!r}", end, x.numel(), 0.0), name=f"{name}(tf)")
+        d = self._decl[name]
+        for label, value, at in (("start", start, self.at_t0), ("end", end, self.at_tf)):
+            if value is None:
+                continue
+            v = _vec(f"{label} of {name!r}", value, x.numel(), 0.0)
+            if np.any(~np.isfinite(v)) or np.any(v < d.lower) or np.any(v > d.upper):
+                rng = ", ".join(f"[{a:g}, {b:g}]" for a, b in zip(d.lower, d.upper, strict=True))
+                raise InputError(f"{label} of {name!r} = {v.tolist()} lies outside its bounds {rng} {unit}".rstrip())
+            self.subject_to(at(x) == v, name=f"{name}({'t0' if label == 'start' else 'tf'})")
         return x
 
     def control(self, name: str, shape: int = 1, *, unit: str = "", bounds=None, scale=1.0, guess=0.0,
@@ -225,6 +230,10 @@ class OCP:
         lo = 0.0 if bounds is None or bounds[0] is None else bounds[0]
         if lo < 0:
             raise InputError(f"bounds of {name!r} must be >= 0 s, got {bounds!r}")
+        hi = math.inf if bounds is None or bounds[1] is None else bounds[1]
+        number = isinstance(guess, int | float | np.floating | np.integer) and not isinstance(guess, bool)
+        if not (number and math.isfinite(guess) and lo < guess <= hi):
+            raise InputError(f"guess of the free time {name!r} must be a number in ({lo:g}, {hi:g}] s, got {guess!r}")
         T = self.variable(name, unit="s", bounds=(lo, None if bounds is None else bounds[1]),
                           scale=guess if scale is None else scale, guess=guess)
         self.set_horizon(T)
@@ -239,6 +248,7 @@ class OCP:
         T = ca.SX(T)
         if T.numel() != 1:
             raise InputError("horizon T must be a scalar")
+        self._check_symbols(T, "the horizon T")
         bad = self._path_symbols()
         if any(ca.depends_on(T, s) for s in bad) or ca.depends_on(T, self._integral_vector()):
             raise InputError("horizon T may depend on variables and parameters only")
@@ -262,6 +272,7 @@ class OCP:
             raise InputError(f"derivative of {d.name!r} must have {d.size} elements, got {e.shape}")
         if d.name in self._der:
             raise InputError(f"derivative of {d.name!r} is already set")
+        self._check_symbols(e, f"the derivative of {d.name!r}")
         self._der[d.name] = e
 
     def integral(self, expr, *, name: str | None = None, unit: str = "", scale: float = 1.0) -> ca.SX:
@@ -275,8 +286,9 @@ class OCP:
         if not (math.isfinite(scale) and scale > 0):
             raise InputError(f"scale of an integral must be finite and > 0, got {scale!r}")
         name = name or f"integral_{len(self._integrals)}"
-        if name in self._decl or any(i.name == name for i in self._integrals):
+        if name in self._decl or name in self._outputs or any(i.name == name for i in self._integrals):
             raise InputError(f"name {name!r} is already declared in problem {self.name!r}")
+        self._check_symbols(e, f"integral {name!r}")
         sym = ca.SX.sym(name)
         self._integrals.append(Integral(name, sym, e, unit, float(scale)))
         return sym
@@ -303,9 +315,10 @@ class OCP:
 
     def output(self, name: str, expr, *, unit: str = "") -> ca.SX:
         """A named derived quantity (path or point) for :meth:`Solution.sample` / ``value``."""
-        if name in self._decl or name in self._outputs:
+        if name in self._decl or name in self._outputs or any(i.name == name for i in self._integrals):
             raise InputError(f"name {name!r} is already declared in problem {self.name!r}")
         e = ca.SX(expr)
+        self._check_symbols(e, f"output {name!r}")
         self._outputs[name] = (e, unit)
         return e
 
@@ -342,6 +355,7 @@ class OCP:
         self._add_constraint(name, ca.vertcat(*gs), np.array(los), np.array(his))
 
     def _add_constraint(self, name, g, lo, hi):
+        self._check_symbols(g, f"constraint {name!r}")
         kind = self.kind_of(g)
         self._constraints.append(Constraint(name, g, np.asarray(lo, float), np.asarray(hi, float), kind))
 
@@ -350,6 +364,7 @@ class OCP:
         e = ca.SX(expr)
         if e.numel() != 1:
             raise InputError("the objective must be a scalar")
+        self._check_symbols(e, "the objective")
         if self.kind_of(e) == "path":
             raise InputError("an objective term depends on states, controls or t at no particular time: "
                              "wrap it in ocp.integral(), ocp.at_t0() or ocp.at_tf()")
@@ -433,6 +448,22 @@ class OCP:
                 out.append(self._at[key])
         return ca.vertcat(*out) if out else ca.SX(0, 1)
 
+    def _check_symbols(self, expr, where: str) -> None:
+        """Refuse an expression with a symbol that is not declared on this problem (another problem's,
+        or a bare ``casadi.SX.sym``): CasADi would only say "free variables" when the NLP is built."""
+        e = ca.SX(expr)
+        if e.is_constant():
+            return
+        known = {self.t.element_hash(), self._t0.element_hash(), self._tf.element_hash()}
+        syms = [d.symbol for d in self._decl.values()] + [i.symbol for i in self._integrals] + list(self._at.values())
+        for s in syms:
+            known.update(s[i].element_hash() for i in range(s.numel()))
+        unknown = [str(s) for s in ca.symvar(e) if s.element_hash() not in known]
+        if unknown:
+            raise InputError(f"{where} uses {', '.join(repr(u) for u in unknown[:5])}, not declared on problem "
+                             f"{self.name!r}: declare it with state(), control(), variable() or parameter() of this "
+                             "problem (symbols of another OCP are not shared)")
+
     def kind_of(self, expr) -> str:
         """``"path"`` if ``expr`` depends on t, states or controls, else ``"point"``."""
         e = ca.SX(expr)
@@ -444,10 +475,6 @@ class OCP:
         if missing:
             raise InputError(f"problem {self.name!r}: no derivative set for state(s) {', '.join(missing)}")
         self.T  # noqa: B018 - raises if no horizon
-        if self._periodic:
-            for c in self._constraints:
-                if c.kind == "point" and any(ca.depends_on(c.expr, self._at[k]) for k in self._at):
-                    pass  # boundary conditions in a periodic problem are allowed (e.g. a phase)
 
     def transcribe(self, intervals: int = 40, degree: int = 3, family: str = "radau", **options):
         """The collocation NLP of this problem (:class:`flapopt.ocp.transcription.Collocation`)."""

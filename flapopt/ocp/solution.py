@@ -213,8 +213,8 @@ class Solution:
         for side, b in (("lower", nlp.lbg), ("upper", nlp.ubg)):
             hit = ineq & np.isfinite(b) & (np.abs(g - b) <= 1e-7 + BOUND_TOL * np.abs(b))
             if hit.any():
-                for name, kind, count in _constraint_names(nlp, np.flatnonzero(hit)):
-                    out.append({"name": name, "kind": kind, "side": side, "bound": None, "nodes": count})
+                for name, kind, count, first in _constraint_names(nlp, np.flatnonzero(hit)):
+                    out.append({"name": name, "kind": kind, "side": side, "bound": float(b[first]), "nodes": count})
         self.active_bounds = out
         if out:
             self.warnings.append("active bounds: " + ", ".join(f"{a['name']} ({a['side']})" for a in out))
@@ -532,31 +532,40 @@ def _scale_of(nlp, kind: str, row: int) -> float:
 
 
 def _constraint_names(nlp, rows: np.ndarray):
-    """(name, kind, count) for constraint rows (path rows of all intervals grouped by constraint).
+    """(name, kind, count, first row) for constraint rows (path rows of all intervals grouped by constraint).
 
-    Row order (:mod:`flapopt.ocp.assembly`): interval blocks, statics links, end rows, point rows.
+    Row order (:mod:`flapopt.ocp.assembly`): interval blocks, statics links, end rows, point rows. The
+    end rows of kind ``control`` bound the controls' values at an end (those with a finite bound, in
+    declaration order): each is named by its control (``"u at t0"``).
     """
     path = nlp._path
     npath = sum(int(c.expr.numel()) for c in path)
     n_eq_stage = nlp._stage_rows - nlp.scheme.degree * npath
     counts: dict = {}
+    first: dict = {}
+    o = nlp.ocp
+    clo, chi = nlp._declared_bounds("control") if nlp.nu else (np.zeros(0), np.zeros(0))
+    entries = [nm if o.declared(nm).size == 1 else f"{nm}[{e}]" for nm in o.names("control")
+               for e in range(o.declared(nm).size)]
+    bounded = [entries[i] for i in np.flatnonzero(np.isfinite(clo) | np.isfinite(chi))]
 
-    def add(key):
+    def add(key, row):
         counts[key] = counts.get(key, 0) + 1
+        first.setdefault(key, int(row))
 
     for r in rows:
         if r < nlp._n_stage_total:
             local = r % nlp._stage_rows - n_eq_stage
             if local >= 0 and npath:
-                add((_path_name(path, int(local) % npath), "path"))
+                add((_path_name(path, int(local) % npath), "path"), r)
             continue
         r2 = r - nlp._n_stage_total - nlp._n_links
         if r2 < 0:
             continue  # statics links are equalities
         for label, kind, n in nlp._end_rows:
             if r2 < n:
-                name = _path_name(path, r2) if kind == "path" else "control bound"
-                add((f"{name} at {label}", kind))
+                name = _path_name(path, r2) if kind == "path" else bounded[r2]
+                add((f"{name} at {label}", "path" if kind == "path" else "control"), r)
                 break
             r2 -= n
         else:
@@ -564,9 +573,9 @@ def _constraint_names(nlp, rows: np.ndarray):
             for c in nlp._point_constraints:
                 n = int(c.expr.numel())
                 if off <= r2 < off + n:
-                    add((c.name, "point"))
+                    add((c.name, "point"), r)
                 off += n
-    return [(n, k, c) for (n, k), c in counts.items()]
+    return [(n, k, c, first[(n, k)]) for (n, k), c in counts.items()]
 
 
 def _path_name(path, j: int) -> str:

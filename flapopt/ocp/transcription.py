@@ -84,6 +84,30 @@ def _kernel_mode(kernels, compiled) -> str:
     return kernels
 
 
+def _callable_guess(name: str, g, t: np.ndarray, n: int) -> np.ndarray:
+    """(n, M) values of a guess callable ``g(t)`` at the M times ``t`` (s), or InputError naming the symbol.
+
+    ``g`` may return a number, an (M,) array (``n`` = 1), (M, n) or (n, M)."""
+    try:
+        val = np.asarray(g(t), float)
+    except Exception as exc:  # noqa: BLE001 - the user's function: its failure is bad input
+        raise InputError(f"guess of {name!r}: calling it on an array of {t.size} times failed "
+                         f"({type(exc).__name__}: {exc})") from None
+    M = t.size
+    if val.ndim == 0:
+        val = np.full((n, M), float(val))
+    elif val.shape == (M,) and n == 1:
+        val = val[None, :]
+    elif val.shape == (M, n):
+        val = val.T
+    elif val.shape != (n, M):
+        raise InputError(f"guess of {name!r} must return a number, an array of shape ({M},) for a scalar, "
+                         f"({M}, {n}) or ({n}, {M}) for times of shape ({M},); got shape {val.shape}")
+    if not np.all(np.isfinite(val)):
+        raise InputError(f"guess of {name!r} returned non-finite values")
+    return val
+
+
 class Collocation:
     """The collocation NLP of an :class:`OCP` on ``intervals`` intervals; build once, solve many.
 
@@ -367,7 +391,7 @@ class Collocation:
                         idx = idx[:, :self.N]  # x_N is x_0
                     tt = times[:idx.shape[1]]
                     if callable(g):
-                        val = np.asarray(g(tt), float).reshape(tt.size, n).T
+                        val = _callable_guess(nm, g, tt, n)
                     else:
                         val = np.broadcast_to(np.asarray(g, float).reshape(-1, 1) if np.ndim(g) else g, (n, tt.size))
                     w[idx] = val / sc[off:off + n, None]
