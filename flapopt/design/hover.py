@@ -36,6 +36,7 @@ import numpy as np
 from flapopt.design.declarations import REVERSAL_CLEARANCE, declare_flier, declare_modes
 from flapopt.design.scales import scales_for
 from flapopt.errors import InputError, NoPeriodicSolution, check_choice
+from flapopt.model import power as pw
 from flapopt.model.constants import UP_INERTIAL, G
 from flapopt.model.kinematics import Fourier, Harmonic, Kinematics
 from flapopt.model.presets import Insect, hawkmoth_ch5
@@ -441,14 +442,37 @@ def canonical_harmonic(P: dict) -> dict:
     return P
 
 
+def _collocation_numbers(problem: HoverProblem, sol: Solution, n_times: int) -> dict:
+    """The summary's numbers from the collocated trajectory itself (the free family: no closed-form
+    kinematics to re-simulate); :meth:`HoverProblem.recheck` records its lift check on ``sol``."""
+    problem.recheck(sol, n_times=n_times)
+    if not np.all(np.isfinite(sol.w)):
+        nan = float("nan")
+        return dict.fromkeys(("power_rms_W", "power_rms_rigid_W", "compliance_ratio", "peak_power_per_mass_W_per_kg",
+                              "mean_positive_power_W", "lift_to_weight"), nan)
+    times = np.linspace(0.0, sol.T, n_times, endpoint=False)
+    p = np.asarray(sol.sample("power", times)[1], float).ravel()
+    p_rigid = np.asarray(sol.sample("power_rigid", times)[1], float).ravel()
+    body_mass = sol.parameters["body_mass"]
+    return {"power_rms_W": pw.rms(p), "power_rms_rigid_W": pw.rms(p_rigid),
+            "compliance_ratio": pw.compliance_ratio(pw.rms(p_rigid), pw.rms(p)),
+            "peak_power_per_mass_W_per_kg": pw.per_body_mass(pw.peak(p), body_mass),
+            "mean_positive_power_W": pw.mean_positive(-p),
+            "lift_to_weight": 2 * sol.integral("vertical_impulse") / sol.T / (body_mass * G),
+            "source": "collocation (free family: no time-domain re-simulation)"}
+
+
 def summarise(problem: HoverProblem, sol: Solution, *, n_times: int = 1000) -> dict:
     """The seed's numbers at an optimum, re-evaluated independently in the time domain.
 
     Runs :meth:`HoverProblem.recheck` (CVODES, ``n_times`` samples) so power, Λ, lift and the
     Floquet multipliers do not come from the NLP's own quadrature; the verdicts (``success``,
-    ``stable``, ``active_bounds``, ``warnings``) come with them. Harmonic/Fourier families.
+    ``stable``, ``active_bounds``, ``warnings``) come with them. Harmonic/Fourier families; the free
+    family (angles as controls, no closed form to re-simulate) reports the collocated trajectory's own
+    numbers, sampled at ``n_times`` points, and says so in ``numbers_from``.
     """
-    s = problem.recheck(sol, n_times=n_times)
+    s = problem.recheck(sol, n_times=n_times) if problem.spec.family != "free" else _collocation_numbers(
+        problem, sol, n_times)
     harmonic = problem.spec.family == "harmonic"
     P = canonical_harmonic(sol.variables) if harmonic else dict(sol.variables)
     out = {
@@ -469,6 +493,7 @@ def summarise(problem: HoverProblem, sol: Solution, *, n_times: int = 1000) -> d
         "active_bounds": [f"{a['name']} ({a['side']})" for a in sol.active_bounds],
         "warnings": list(sol.warnings),
         "reasons": sol.reasons,
+        "numbers_from": s.get("source", "time-domain re-simulation (CVODES)"),
     }
     if harmonic:
         out.update({

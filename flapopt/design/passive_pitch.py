@@ -466,7 +466,8 @@ def summarise(problem: ArticulatedHover, sol: Solution) -> dict:
     for k, (name, fac) in units.items():
         if k in P:
             out[name] = P[k] * fac
-    if "roll_amplitude_deg" in out and out["roll_amplitude_deg"] < 0:  # half-period shift: same orbit
+    if out.get("roll_amplitude_deg", 0.0) < 0:  # half-period shift: same orbit
         out["roll_amplitude_deg"] = -out["roll_amplitude_deg"]
-        out["pitch_phase_rad"] = (out["pitch_phase_rad"] + math.pi) % (2 * math.pi)
+        if "pitch_phase_rad" in out:  # the emerging pitch is summarised only for a converged solve
+            out["pitch_phase_rad"] = (out["pitch_phase_rad"] + math.pi) % (2 * math.pi)
     return out
