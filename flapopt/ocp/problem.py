@@ -154,6 +154,7 @@ class OCP:
         self._stability_states: list[str] | None = None
         # boundary placeholders: one symbol per state/control at t0 and tf, created on demand
         self._t0, self._tf = ca.SX.sym("t0"), ca.SX.sym("tf")
+        self.free_time_name: str | None = None  # the variable that is the horizon (free_time())
         self._at: dict[tuple[str, str], ca.SX] = {}
 
     # ------------------------------------------------------------------------------------
@@ -237,6 +238,7 @@ class OCP:
         T = self.variable(name, unit="s", bounds=(lo, None if bounds is None else bounds[1]),
                           scale=guess if scale is None else scale, guess=guess)
         self.set_horizon(T)
+        self.free_time_name = name
         return T
 
     def set_horizon(self, T) -> None:

@@ -44,6 +44,10 @@ IPOPT_DEFAULTS = {
     "ipopt.acceptable_tol": 1e-7, "ipopt.max_iter": 500, "ipopt.mu_strategy": "adaptive",
 }
 SOLVERS = ("ipopt", "fatrop")
+CONTINUE_HORIZON_ON = ("Infeasible_Problem_Detected", "Restoration_Failed", "Error_In_Step_Computation",
+                       "Search_Direction_Becomes_Too_Small")
+"""Ipopt statuses of a cold free-time solve that send it through the horizon continuation
+(:meth:`Collocation._horizon_continuation`); an iteration or time limit does not."""
 SOLVE_TIME_LIMIT_S = 600.0
 """Default wall-clock limit of one Ipopt solve (s): a hover solve takes 0.02–2 s, the largest grids a
 script accepts a few minutes; past it the solve ends with status ``Maximum_WallTime_Exceeded`` (a
@@ -178,6 +182,7 @@ class Collocation:
         self.mode = "expanded" if self.kernels is None else self.kernels.mode
         assemble(self, self.kernels)
         self._solvers = {(False, None): self._make_solver(warm=False)}
+        self._continuing = False  # inside a horizon continuation (no nested one)
         self.build_time = time.perf_counter() - t0
 
     # ------------------------------------------------------------------------------------
@@ -529,6 +534,56 @@ class Collocation:
         w0 = self._feasible_start(w0, lbw, ubw, c)
         if solver == "fatrop":
             return self._solve_fatrop(w0, c, lbw, ubw, max_iter, parameters, bnd)
+        sol = self._solve_ipopt(kind, w0, lam0, c, lbw, ubw, max_iter)
+        if sol.status in CONTINUE_HORIZON_ON and warm is None and not self._continuing:
+            self._continuing = True
+            try:
+                sol = self._horizon_continuation(sol, w0, parameters, bnd, lbw, ubw, max_iter)
+            finally:
+                self._continuing = False
+        return sol
+
+    def _horizon_continuation(self, failed: Solution, w0, parameters, bnd, lbw, ubw, max_iter) -> Solution:
+        """A free-time solve that failed from a cold start, retried with the horizon first fixed.
+
+        Released at once, an interior-point method drives a minimum-time horizon down faster than it
+        closes the defects and ends locally infeasible at the lower bound (a double integrator from
+        an ordinary guess: ``Infeasible_Problem_Detected`` at T = 0.1 for N = 10–60). Fixed at its
+        start value T₀, doubled until the fixed-horizon problem solves (a longer horizon reaches
+        more; the upper bound is tried last), the states become feasible; released from there the
+        solve converges (32 of 32 cases of ``tests/test_ocp_free_time.py`` against 10 of 32).
+        ``stats["horizon_continuation"]`` lists the fixed horizons tried and their statuses.
+        """
+        name = self.ocp.free_time_name
+        if name is None or name not in self.ocp.names("variable"):
+            return failed
+        j = self.ocp.names("variable").index(name)
+        col = self.idx["v"][j, 0]
+        lo, hi = lbw[col] * self.vs[j], ubw[col] * self.vs[j]
+        if lo == hi:  # the horizon is fixed in this solve: nothing to continue in
+            return failed
+        T_fix = float(np.clip(w0[col] * self.vs[j], lo, hi))
+        tries, trail = [], []
+        while T_fix < hi and len(tries) < 12:
+            tries.append(T_fix)
+            T_fix *= 2.0
+        if np.isfinite(hi):
+            tries.append(float(hi))
+        for T_try in tries:
+            fixed = self.solve(parameters=parameters, guess=w0, bounds={**bnd, name: (T_try, T_try)},
+                               max_iter=max_iter)
+            trail.append({"T_fixed": T_try, "status": fixed.status})
+            if fixed.converged:
+                released = self.solve(parameters=parameters, guess=fixed, bounds=bnd, max_iter=max_iter)
+                trail.append({"T_fixed": None, "status": released.status})
+                released.stats["horizon_continuation"] = trail
+                if released.converged:
+                    return released
+                break
+        failed.stats["horizon_continuation"] = trail
+        return failed
+
+    def _solve_ipopt(self, kind, w0, lam0, c, lbw, ubw, max_iter) -> Solution:
         if max_iter is not None and int(max_iter) == int(self.options["ipopt.max_iter"]):
             max_iter = None
         key = (kind, None if max_iter is None else int(max_iter))
