@@ -125,7 +125,7 @@ class ArticulatedWingModel:
         V_m = potential_energy(q, wn) if n else ca.SX(0)
         V_j = 0.5 * ca.sum1(K * (th - r) ** 2)
         T, V = T_w + T_j, V_m + V_j
-        x, xdot, xddot = ca.vertcat(th, dth, q, dq), ca.vertcat(dth, ddth, dq, ddq_u), ca.vertcat(th, q)
+        x, xdot = ca.vertcat(th, dth, q, dq), ca.vertcat(dth, ddth, dq, ddq_u)
 
         def ddt(expr):
             return ca.jtimes(expr, x, xdot)
@@ -134,7 +134,6 @@ class ArticulatedWingModel:
         lhs_th = ddt(ca.gradient(T, dth)) - ca.gradient(T, th) + ca.gradient(V, th)
         lhs_q = (ddt(ca.gradient(T, dq)) - ca.gradient(T, q) + ca.gradient(V, q) + 2.0 * zeta * wn * dq) if n \
             else ca.SX(0, 1)
-        del xddot
         # aerodynamic generalised forces Q = (dΩ/dθ̇)ᵀ M_aero (virtual power)
         om = angular_velocity(th, dth)
         dom = ca.jtimes(om, ca.vertcat(th, dth), ca.vertcat(dth, ddth))

@@ -112,7 +112,7 @@ def assemble(nlp, kernels=None) -> None:
     stage_lo = np.r_[np.zeros(n_def + n_cont + n_acc), np.tile(plo, d)]
     stage_hi = np.r_[np.zeros(n_def + n_cont + n_acc), np.tile(phi, d)]
     rest, lbg, ubg = [], [np.tile(stage_lo, N)], [np.tile(stage_hi, N)]
-    linked = nv and N > 1 and not nlp.shared_statics
+    linked = nv and N > 1
     if linked:
         rest.append(ca.vec(V[:, 1:] - V[:, :-1]))
         lbg.append(np.zeros(nv * (N - 1)))

@@ -32,12 +32,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError
+from flapopt.ocp.ranges import check_parameter_range
+from flapopt.ocp.schemes import CollocationScheme
+from flapopt.ocp.transcription import Collocation
 
 KINDS = ("state", "control", "variable", "parameter")
 
@@ -183,7 +186,7 @@ class OCP:
             val = _vec(f"value of {name!r}", value, n, np.nan)
             if value is None:
                 raise InputError(f"parameter {name!r} needs a default value")
-            _check_range(name, val, lo, hi)
+            check_parameter_range(name, val, lo, hi)
         self._decl[name] = Declared(name, kind, sym, unit, lo, hi, sc, guess, val, description)
         self._order[kind].append(name)
         return sym
@@ -480,18 +483,6 @@ class OCP:
 
     def transcribe(self, intervals: int = 40, degree: int = 3, family: str = "radau", **options):
         """The collocation NLP of this problem (:class:`flapopt.ocp.transcription.Collocation`)."""
-        from flapopt.ocp.schemes import CollocationScheme
-        from flapopt.ocp.transcription import Collocation
-
         return Collocation(self, intervals, CollocationScheme(degree, family), **options)
 
 
-def _check_range(name: str, value: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
-    if np.any(~np.isfinite(value)):
-        raise InputError(f"parameter {name!r} must be finite, got {value.tolist()}")
-    if np.any(value < lo) or np.any(value > hi):
-        rng = ", ".join(f"[{a:g}, {b:g}]" for a, b in zip(lo, hi, strict=True))
-        raise InputError(f"parameter {name!r} = {value.tolist()} is outside its allowed range {rng}")
-
-
-GuessLike = float | np.ndarray | Callable

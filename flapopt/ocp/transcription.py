@@ -27,6 +27,7 @@ from __future__ import annotations
 import os
 import time
 import warnings
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -34,10 +35,13 @@ import numpy as np
 from flapopt.errors import CompilerUnavailable, InputError
 from flapopt.ocp.assembly import assemble, build_interval, make_solver
 from flapopt.ocp.kernels import MODES, Kernels
-from flapopt.ocp.problem import OCP, _check_range
+from flapopt.ocp.ranges import check_parameter_range
 from flapopt.ocp.regrid import transfer_multipliers
 from flapopt.ocp.schemes import CollocationScheme
 from flapopt.ocp.solution import Solution
+
+if TYPE_CHECKING:  # the OCP imports this module (OCP.transcribe): no import back at run time
+    from flapopt.ocp.problem import OCP
 
 IPOPT_DEFAULTS = {
     "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
@@ -169,7 +173,7 @@ class Collocation:
         # one copy of the statics per interval in every mode: the expanded NLP needs it for a linear build,
         # and one NLP for all modes gives the same Ipopt path and the same optimum on every path (sharing
         # them in kernel mode is 25 % cheaper per iteration but takes more iterations from common starts)
-        self._layout(shared_statics=False)
+        self._layout()
         if mode != "expanded":
             try:
                 self.kernels = Kernels(self, mode)
@@ -217,10 +221,11 @@ class Collocation:
                   *[i.symbol for i in o.integrals]]
         return not any(s.numel() and ca.depends_on(coeff, s) for s in others)
 
-    def _layout(self, shared_statics: bool = False):
+    def _layout(self):
         """Stage-wise index arrays: stage k = (x_k, v_k, a_k, X_k, U_k); then x_N (not periodic), a_N.
 
-        ``shared_statics``: v_k is the same variable for every k (else one copy per interval, linked)."""
+        The statics have one copy per interval, linked by equality rows, so that every interval's rows
+        depend on its own stage only (the per-interval kernels and the stage-wise form need that)."""
         N, d = self.N, self.scheme.degree
         nx, nu, nv, nI = self.nx, self.nu, self.nv, self.nA
         off = 0
@@ -232,16 +237,15 @@ class Collocation:
             return idx
 
         xk, v, a, X, U = [], [], [], [], []
-        for k in range(N):
+        for _ in range(N):
             xk.append(take(nx))
-            v.append(v[0] if (shared_statics and k) else take(nv))
+            v.append(take(nv))
             a.append(take(nI))
             X.append(take(nx * d).reshape(d, nx).T)  # column j: the state at collocation point j
             U.append(take(nu * d).reshape(d, nu).T)
         xk.append(xk[0] if self.periodic else take(nx))
         a.append(take(nI))
         self.nw = off
-        self.shared_statics = bool(shared_statics)
         self.idx = {"xk": np.stack(xk, axis=1), "v": np.stack(v, axis=1), "a": np.stack(a, axis=1),
                     "X": np.concatenate(X, axis=1), "U": np.concatenate(U, axis=1)}
 
@@ -350,7 +354,7 @@ class Collocation:
                 val = np.full(dcl.size, val[0])
             if val.size != dcl.size:
                 raise InputError(f"parameter {nm!r} must have {dcl.size} values, got {val.size}")
-            _check_range(nm, val, dcl.lower, dcl.upper)
+            check_parameter_range(nm, val, dcl.lower, dcl.upper)
             vals.append(val)
         return np.concatenate(vals) if vals else np.zeros(0)
 
