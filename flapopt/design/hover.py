@@ -376,10 +376,7 @@ class HoverProblem:
 
     def power_rms_nlp(self, sol: Solution, output: str = "power") -> float:
         """P_RMS (W) by the NLP's own quadrature (``output="power_rigid"``: of the rigid wing, same kinematics)."""
-        squares = self.__dict__.setdefault("_squares", {})
-        if output not in squares:  # one expression object per output: its sampling function is cached
-            squares[output] = ca.SX(self.ocp.outputs[output][0]) ** 2
-        return math.sqrt(max(sol.integral(squares[output]) / sol.T, 0.0))
+        return sol.rms(output)
 
     def compliance_ratio_nlp(self, sol: Solution) -> float:
         """Λ = P_RMS,rigid / P_RMS (Eq. 5.6 measure) by the NLP's quadrature, same kinematics."""

@@ -204,6 +204,7 @@ class ArticulatedHover:
         lift = ocp.integral(f_up, name="vertical_impulse", unit="N·s", scale=0.5 * ins.body_mass * G / ins.frequency)
         ocp.subject_to(2.0 * lift / T / (m_body * G) == 1.0, name="lift = weight")
         self._objective(ocp, out, T)
+        ocp.output("minimised_power", self.power_expression(out), unit="W")  # its RMS: power_rms_nlp
         ocp.periodic()
         return ocp
 
@@ -260,8 +261,7 @@ class ArticulatedHover:
 
     # -- reading a solution ----------------------------------------------------------------------
     def power_rms_nlp(self, sol: Solution) -> float:
-        P = self.power_expression(self._out)
-        return math.sqrt(max(sol.integral(ca.SX(P) ** 2) / sol.T, 0.0))
+        return sol.rms("minimised_power")
 
     def nlp_summary(self, sol: Solution) -> dict:
         lw = 2 * sol.integral("vertical_impulse") / sol.T / (sol.parameters["body_mass"] * G)

@@ -131,6 +131,19 @@ class DesignSpec:
                 raise InputError(f"{name} must be finite and > 0, got {v!r}")
 
 
+def fuselage_mass(definition: WingDefinition) -> float:
+    """m_body − 2 m_w (kg) of a definition's flier; :class:`InputError` when the wings outweigh the body.
+
+    A check that needs no FE and no NLP, so that a script can make it before it creates anything.
+    """
+    wings = 2.0 * definition.mass_properties().mass
+    m = definition.flier.body_mass - wings
+    if not m > 0:
+        raise InputError(f"{definition.name}: the flier's body mass {definition.flier.body_mass:g} kg must exceed "
+                         f"its two wings ({wings:g} kg)")
+    return m
+
+
 class WingDesignProblem:
     """The co-design problem of one wing and one material pair; built once, solved many times.
 
@@ -173,10 +186,7 @@ class WingDesignProblem:
         self.spec = spec or DesignSpec()
         self.reference = definition
         self.flier = definition.flier
-        self.fuselage_mass = definition.flier.body_mass - 2.0 * definition.mass_properties().mass
-        if not self.fuselage_mass > 0:
-            raise InputError(f"{definition.name}: the flier's body mass {definition.flier.body_mass:g} kg must exceed "
-                             f"its two wings ({2 * definition.mass_properties().mass:g} kg)")
+        self.fuselage_mass = fuselage_mass(definition)
         n = self.spec.n_modes if design != "rigid" else 0
         if design == "structure":
             if materials is None:
@@ -415,7 +425,7 @@ class WingDesignProblem:
 
     def power_rms_nlp(self, sol: Solution, output: str = "power") -> float:
         """P_RMS (W) by the NLP's quadrature (``"power_rigid"``: the same wing rigid, same kinematics)."""
-        return math.sqrt(max(sol.integral(ca.SX(self.ocp.outputs[output][0]) ** 2) / sol.T, 0.0))
+        return sol.rms(output)
 
     def total_mass(self, sol) -> float:
         """Fuselage + two designed wings (kg)."""

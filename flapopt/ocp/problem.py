@@ -411,6 +411,30 @@ class OCP:
     def declared(self, name: str) -> Declared:
         return self._get(name)
 
+    def resolve(self, name: str) -> tuple[str, ca.SX]:
+        """(kind, expression) of any name of this problem — the one name resolver of the OCP layer.
+
+        kind is ``"state"``, ``"control"``, ``"variable"``, ``"parameter"``, ``"output"``,
+        ``"integral"`` (its symbol), ``"horizon"`` (``"T"``) or ``"time"`` (``"t"``). An unknown name
+        raises :class:`InputError` listing the known ones.
+        """
+        if not isinstance(name, str):
+            raise InputError(f"a name must be a string, got {name!r}")
+        if name in self._decl:
+            d = self._decl[name]
+            return d.kind, d.symbol
+        if name in self._outputs:
+            return "output", self._outputs[name][0]
+        for i in self._integrals:
+            if i.name == name:
+                return "integral", i.symbol
+        if name == "T":
+            return "horizon", self.T
+        if name == "t":
+            return "time", self.t
+        known = [*self._decl, *self._outputs, *(i.name for i in self._integrals), "T", "t"]
+        raise InputError(f"{name!r} is not a name of problem {self.name!r}; known: {', '.join(known)}")
+
     @property
     def is_periodic(self) -> bool:
         return self._periodic

@@ -305,12 +305,24 @@ class Solution:
         """∫ over the horizon of a declared integral (by name) or of any path expression (same quadrature)."""
         if isinstance(item, str) and item in self.integrals:
             return self.integrals[item]
+        if isinstance(item, str) and self.nlp is None:
+            raise InputError(f"{item!r} is not a stored integral of this solution (stored: "
+                             f"{', '.join(self.integrals) or 'none'})")
         self._require()
+        return self._quadrature(*self._expression(item))
+
+    def rms(self, item: str) -> float:
+        """√(∫ item² dt / T) of a named path quantity (an output, state or control), by the same
+        quadrature as :meth:`integral` (e.g. P_RMS of the output ``"power"``, Eq. 5.6)."""
+        self._require()
+        key, expr = self._expression(item)
+        return math.sqrt(max(self._quadrature(f"{key}**2", ca.SX(expr) ** 2) / self.T, 0.0))
+
+    def _quadrature(self, key, expr) -> float:
         nlp = self.nlp
-        expr = nlp.ocp.outputs[item][0] if isinstance(item, str) else (item if isinstance(item, ca.SX) else ca.SX(item))
         k = np.repeat(np.arange(nlp.N), nlp.scheme.degree)
         s = np.tile(nlp.scheme.points, nlp.N)
-        vals = self._evaluate(expr, k, s)
+        vals = self._evaluate(expr, k, s, key)
         h = self.T / nlp.N
         return float(h * np.sum(np.tile(nlp.scheme.weights, nlp.N) * vals.reshape(nlp.N * nlp.scheme.degree, -1)[:, 0]))
 
@@ -335,18 +347,9 @@ class Solution:
                 return np.asarray(self._nodes["t"]), np.asarray(self._nodes[item])
             raise InputError("a solution loaded from JSON can only sample stored names on grid='nodes'")
         self._require()
-        o = self.nlp.ocp
-        if isinstance(item, str):
-            if item in o.outputs:
-                expr = o.outputs[item][0]
-            elif item == "t":
-                expr = o.t
-            else:
-                expr = o.declared(item).symbol
-        else:
-            expr = item if isinstance(item, ca.SX) else ca.SX(item)
+        key, expr = self._expression(item)
         k, s, t = self._grid(grid, refine)
-        vals = self._evaluate(expr, k, s)
+        vals = self._evaluate(expr, k, s, key)
         return t, (vals[:, 0] if vals.shape[1] == 1 else vals)
 
     def sample_all(self, grid="nodes"):
@@ -356,8 +359,7 @@ class Solution:
         out = {}
         for nm in (*o.names("state"), *o.names("control"), *[n for n in o.outputs
                                                             if o.kind_of(o.outputs[n][0]) == "path"]):
-            expr = o.outputs[nm][0] if nm in o.outputs else o.declared(nm).symbol
-            v = self._evaluate(expr, k, s)
+            v = self._evaluate(o.resolve(nm)[1], k, s, nm)
             out[nm] = v[:, 0] if v.shape[1] == 1 else v
         return t, out
 
@@ -409,21 +411,21 @@ class Solution:
         syms = [o.symbols("variable"), o.symbols("parameter"), *self.nlp._point_symbols()]
         return ca.Function("point_value", syms, [expr])
 
-    def _evaluate(self, expr, k, s) -> np.ndarray:
+    def _expression(self, item):
+        """(cache key, expression) of a name (resolved by :meth:`OCP.resolve`) or an expression (key None)."""
+        if isinstance(item, str):
+            kind, expr = self.nlp.ocp.resolve(item)
+            if kind == "integral":
+                raise InputError(f"{item!r} is an integral over the horizon, a single value: use value({item!r})")
+            return item, expr
+        return None, item if isinstance(item, ca.SX) else ca.SX(item)
+
+    def _evaluate(self, expr, k, s, key=None) -> np.ndarray:
         nlp = self.nlp
-        o = nlp.ocp
         x, u = nlp.trajectory_at(self.w, k, s)
         h = self.T / nlp.N
         t = self._points["t0"] + (k + s) * h
-        cache = nlp.__dict__.setdefault("_sample_cache", {})
-        key = (id(expr), t.size)
-        if key not in cache or cache[key][0] is not expr:  # the expression object is kept, so its id stays valid
-            syms = [o.t, o.symbols("state"), o.symbols("control"), o.symbols("variable"), o.symbols("parameter"),
-                    *nlp._point_symbols()]
-            if len(cache) > 256:
-                cache.clear()
-            cache[key] = (expr, ca.Function("sample", syms, [ca.vec(expr)]).map(t.size))
-        f = cache[key][1]
+        f = nlp.sampler(key, expr, t.size)
         P = self._point_args()
         res = f(t[None, :], x.T, u.T, P[0], P[1], P[2], P[3], P[4], P[5], P[6])
         return np.asarray(res, float).T

@@ -187,6 +187,7 @@ class Collocation:
         assemble(self, self.kernels)
         self._solvers = {(False, None): self._make_solver(warm=False)}
         self._continuing = False  # inside a horizon continuation (no nested one)
+        self._samplers: dict = {}  # (key, M) -> (expression, mapped Function): see sampler()
         self.build_time = time.perf_counter() - t0
 
     # ------------------------------------------------------------------------------------
@@ -642,6 +643,24 @@ class Collocation:
         final.iterations += first.iterations
         final.timings["solve_s"] = first.timings.get("solve_s", 0.0) + final.timings.get("solve_s", 0.0)
         return final
+
+    def sampler(self, key, expr, size: int) -> ca.Function:
+        """The mapped function (t, x, u, v, c, point symbols) -> vec(expr) at ``size`` times, built once.
+
+        ``key`` is the name the expression goes by (a state, control or output) or, for an anonymous
+        expression, ``None``: then it is cached by identity (the expression object is kept with it).
+        """
+        o = self.ocp
+        k = (key if key is not None else ("id", id(expr)), int(size))
+        hit = self._samplers.get(k)
+        if hit is None or (key is None and hit[0] is not expr):
+            syms = [o.t, o.symbols("state"), o.symbols("control"), o.symbols("variable"), o.symbols("parameter"),
+                    *self._point_symbols()]
+            if len(self._samplers) > 256:
+                self._samplers.clear()
+            hit = (expr, ca.Function("sample", syms, [ca.vec(expr)]).map(int(size)))
+            self._samplers[k] = hit
+        return hit[1]
 
     def stagewise(self):
         """The stage-wise form of this NLP for fatrop (:class:`flapopt.ocp.stagewise.StagewiseForm`),
