@@ -96,7 +96,7 @@ def test_resimulation_stays_on_the_orbit_and_floquet_agree(elastic, optimum):
 
 
 def test_nlp_derivatives_match_finite_differences(elastic, rng):
-    nlp = elastic.nlp._nlp
+    nlp = elastic.nlp.assembled.problem
     f = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
     J = f.jacobian()
     c = elastic.nlp.parameter_vector()

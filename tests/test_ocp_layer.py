@@ -277,10 +277,10 @@ def test_expanded_jacobian_and_hessian_rows_and_columns_stay_local_to_an_interva
     # grows with N (a shared static would be a dense column, a summed integral constraint a dense row)
     def widest(N):
         nlp = oscillator().transcribe(intervals=N, kernels="expanded")
-        f = ca.Function("g", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]]).expand()
+        P = nlp.assembled.problem
+        f = ca.Function("g", [P["x"], P["p"]], [P["g"]]).expand()
         Jg = f.sparsity_jac(0, 0)
-        lag = ca.Function("L", [nlp._nlp["x"], nlp._nlp["p"]],
-                          [nlp._nlp["f"] + ca.dot(ca.MX.ones(nlp.ng), nlp._nlp["g"])]).expand()
+        lag = ca.Function("L", [P["x"], P["p"]], [P["f"] + ca.dot(ca.MX.ones(nlp.ng), P["g"])]).expand()
         w = ca.SX.sym("w", nlp.nw)
         H = ca.hessian(lag(w, ca.SX.sym("c", nlp.nc)), w)[0].sparsity()
         rows = np.bincount(Jg.row(), minlength=Jg.size1()).max()

@@ -17,10 +17,11 @@ FINE = 80
 
 def _blocks(nlp, lam_x, lam_g) -> dict:
     """The multipliers by kind of row: defects, continuity, accumulators, statics links + point rows, bounds."""
-    R, (nd, nc) = nlp._stage_rows, nlp._n_dyn_rows
-    L = lam_g[:nlp.N * R].reshape(nlp.N, R)
-    return {"defects": L[:, :nd], "continuity": L[:, nd:nd + nc], "accumulators": L[:, nd + nc:],
-            "links_and_points": lam_g[nlp.N * R:], "bounds": lam_x}
+    R = nlp.layout.rows
+    return {"defects": lam_g[R.rows("defects")], "continuity": lam_g[R.rows("continuity")],
+            "accumulators": lam_g[R.rows("accumulators")],
+            "links_and_points": lam_g[np.r_[R.rows("links").ravel(), R.rows("ends"), R.rows("points")]],
+            "bounds": lam_x}
 
 
 @pytest.fixture(scope="module")

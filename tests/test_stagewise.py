@@ -15,8 +15,8 @@ pytestmark = pytest.mark.skipif(not available(), reason="this CasADi build has n
 def kkt_residual(nlp, sol) -> float:
     """‖∇f + Jᵀλ_g + λ_x‖∞ of the Collocation NLP at a solution (Ipopt's own derivative functions)."""
     solver = nlp._solvers[(False, None)]
-    grad = np.asarray(solver.get_function("nlp_grad_f")(sol.w, sol._c)[1]).ravel()
-    J = solver.get_function("nlp_jac_g")(sol.w, sol._c)[1]
+    grad = np.asarray(solver.get_function("nlp_grad_f")(sol.w, sol.c)[1]).ravel()
+    J = solver.get_function("nlp_jac_g")(sol.w, sol.c)[1]
     return float(np.abs(grad + np.asarray(ca.mtimes(J.T, sol.lam_g)).ravel() + sol.lam_x).max())
 
 
@@ -33,12 +33,12 @@ def test_lifted_rows_are_the_collocation_rows(osc):
     np.testing.assert_allclose(gz[sf.kernel_row] * sf.div_rows[:, None], g[:n_st].reshape(-1, nlp.N, order="F"),
                                rtol=1e-12, atol=1e-12)
     # statics links and the point constraint
-    links = g[n_st:n_st + nlp._n_links].reshape(nlp.nv, nlp.N - 1, order="F")
+    links = g[nlp.layout.rows.rows("links")]
     np.testing.assert_allclose(gz[sf.link_rows[:, :-1]], links, rtol=1e-12, atol=1e-12)
     point = {kind: row for kind, _, _, row in sf.rest_specs}["point"]
     assert gz[point] == pytest.approx(g[-1], rel=1e-12)
     # the objective is the same function
-    f = float(nlp._values(w, c)[6])
+    f = nlp.assembled.values(w, c).f
     fz = float(ca.Function("f", [sf.problem["x"], sf.problem["p"]], [sf.problem["f"]])(sf.lift(w), c))
     assert fz == pytest.approx(f, rel=1e-12)
     # fatrop's structure: gap-closing rows have the coefficient exactly +1 on s_{k+1}
@@ -46,7 +46,7 @@ def test_lifted_rows_are_the_collocation_rows(osc):
     Jz = np.asarray(ca.DM(J(sf.lift(w), c)).full())
     for k in range(nlp.N):
         rows = sf.kernel_row[nlp.nx * nlp.scheme.degree:nlp.nx * nlp.scheme.degree + nlp.nx, k]
-        cols = sf.st[k + 1]["x"]
+        cols = sf.st[k + 1]["xk"]
         assert np.array_equal(Jz[np.ix_(rows, cols)], np.eye(nlp.nx))
 
 

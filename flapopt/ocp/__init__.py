@@ -5,6 +5,9 @@
     dynamics, integrals, objective terms, constraints, outputs (:mod:`.problem`).
 :class:`Collocation`
     The NLP of an OCP by orthogonal collocation, built once, solved many times (:mod:`.transcription`).
+:class:`~flapopt.ocp.layout.Layout`
+    Where every variable and constraint row of a collocation NLP sits; everything that needs a
+    position asks it (:mod:`.layout`).
 :class:`CollocationScheme`
     Radau / Gauss collocation matrices in a stable basis (:mod:`.schemes`).
 :class:`Solution`

@@ -157,7 +157,7 @@ def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = N
             sol = nlp.solve(parameters=pars or None, warm=warm, max_iter=max_iter, **ch)
         else:  # a start vector, a solution of another grid, or nothing
             sol = nlp.solve(parameters=pars or None, guess=warm, max_iter=max_iter, **ch)
-        sol.sweep_value = float(v)
+        sol.record_sweep_value(v)
         if on_solution is not None:
             on_solution(sol)
         return sol

@@ -22,7 +22,12 @@ the objective) are small and differentiated by CasADi as usual.
 Modes (:class:`flapopt.ocp.Collocation` ``kernels=``): ``"compiled"`` (default; C from
 ``cc -O1``, cached in ``$FLAPOPT_CACHE/kernels`` by a hash of the kernels, falls back to ``"interpreted"`` without a
 compiler), ``"interpreted"`` (the same kernels in CasADi's virtual machine), ``"expanded"``
-(flapopt ≤ 0.1: the whole NLP expanded to SX, derivatives by CasADi).
+(the whole NLP expanded to SX, derivatives by CasADi: the reference the kernels are tested against,
+and the only mode when path constraints refer to point values, which couple the intervals).
+
+Where each interval's variables and rows sit is the :class:`~flapopt.ocp.layout.Layout`'s to say:
+``z_k`` is ordered by :data:`~flapopt.ocp.layout.INTERVAL_COLUMNS`, the interval's rows by
+:data:`~flapopt.ocp.layout.INTERVAL_ROWS`.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ import numpy as np
 
 from flapopt.cache import cache_dir as shared_cache_dir
 from flapopt.errors import CompilerUnavailable
+from flapopt.ocp.layout import INTERVAL_ROWS
 
 MODES = ("compiled", "interpreted", "expanded")
 FLAGS = ("-O1",)
@@ -50,20 +56,27 @@ def cache_dir() -> pathlib.Path:
 
 
 class Kernels:
-    """The interval kernels of one :class:`~flapopt.ocp.transcription.Collocation` and their assembly.
+    """The interval kernels of one collocation NLP and their assembly.
 
     Parameters
     ----------
-    nlp : Collocation
-        Built up to its interval function (``nlp._F``) and layout.
+    layout : Layout
+        Where each interval's variables sit in w (:meth:`~flapopt.ocp.layout.Columns.interval_columns`)
+        and the local order of its variables and rows.
+    pieces : Pieces
+        The interval function (:class:`~flapopt.ocp.assembly.Pieces`).
     mode : {"compiled", "interpreted"}
     """
 
-    def __init__(self, nlp, mode: str = "compiled"):
-        self.nlp = nlp
+    def __init__(self, layout, pieces, mode: str = "compiled"):
+        self.layout = layout
+        self.pieces = pieces
         self.mode = mode
         self.note = mode
-        self._local_layout()
+        # z_k's blocks (INTERVAL_COLUMNS) and, for each interval, where they sit in w
+        self.local = layout.columns.interval_slices()
+        self.nzl = sum(s.stop - s.start for s in self.local.values())
+        self.gather = layout.columns.interval_columns()  # (nzl, N): global index of each local variable
         self._derive()
         if mode == "compiled":
             try:
@@ -73,35 +86,19 @@ class Kernels:
                 raise
         self._assembly()
 
-    # -- the variables of one interval -----------------------------------------------------
-    def _local_layout(self):
-        nlp = self.nlp
-        N, d = nlp.N, nlp.scheme.degree
-        nx, nu, nv, nA = nlp.nx, nlp.nu, nlp.nv, nlp.nA
-        self.sizes = [nx, nv, nA, nx * d, nu * d, nx, nA]
-        self.nzl = int(sum(self.sizes))
-        idx = nlp.idx
-        cols = []
-        for k in range(N):
-            cols.append(np.concatenate([idx["xk"][:, k], idx["v"][:, k], idx["a"][:, k],
-                                        idx["X"][:, k * d:(k + 1) * d].ravel(order="F"),
-                                        idx["U"][:, k * d:(k + 1) * d].ravel(order="F"),
-                                        idx["xk"][:, k + 1], idx["a"][:, k + 1]]).astype(int))
-        self.gather = np.stack(cols, axis=1)  # (nzl, N): global index of each local variable
-
     def _derive(self):
-        nlp = self.nlp
-        d = nlp.scheme.degree
-        nx, nu, nc = nlp.nx, nlp.nu, nlp.nc
+        L, P = self.layout, self.pieces
+        d, nx, nu = L.degree, L.nx, L.nu
         z = ca.SX.sym("z", self.nzl)
-        c, s, n_int = ca.SX.sym("c", nc), ca.SX.sym("s"), ca.SX.sym("N")
-        parts = ca.vertsplit(z, list(np.cumsum([0, *self.sizes]).astype(int)))
-        xk, v, a0, Xv, Uv, xk1, a1 = parts
-        X, U = ca.reshape(Xv, nx, d), ca.reshape(Uv, nu, d)
+        c, s, n_int = ca.SX.sym("c", L.nc), ca.SX.sym("s"), ca.SX.sym("N")
+        part = {k: z[sl] for k, sl in self.local.items()}
+        X, U = ca.reshape(part["X"], nx, d), ca.reshape(part["U"], nu, d)
         zz = ca.DM.zeros(0, 1)
-        defect, xend, acc, g_int, quad = nlp._F(xk, X, U, v, c, a0, a1, s, n_int, zz)
-        g = ca.vertcat(defect, xend - xk1, acc, g_int)
-        f = ca.dot(nlp._inline_coefficients(c), quad[nlp.inline]) if nlp.inline else ca.SX(0)
+        defect, xend, acc, g_int, quad = P.interval(part["xk"], X, U, part["v"], c, part["a"], part["a1"], s, n_int,
+                                                    zz)
+        rows = {"defects": defect, "continuity": xend - part["xk1"], "accumulators": acc, "path": g_int}
+        g = ca.vertcat(*[rows[b] for b in INTERVAL_ROWS])
+        f = ca.dot(P.inline_coefficients(c), quad[list(L.inline)]) if L.inline else ca.SX(0)
         f = ca.densify(ca.SX(f))
         self.ngl = int(g.numel())
         Jg, gf = ca.jacobian(g, z), ca.gradient(f, z)
@@ -131,63 +128,61 @@ class Kernels:
 
     # -- scatter of the interval nonzeros into the NLP's matrices ----------------------------------
     def _assembly(self):
-        nlp = self.nlp
-        N = nlp.N
+        N, nw = self.layout.N, self.layout.columns.nw
         rows_l, cols_l = (np.asarray(a, dtype=int) for a in self.sp_J.get_triplet())
         n_stage = N * self.ngl
         grow = (rows_l[:, None] + self.ngl * np.arange(N)[None, :]).ravel(order="F")
         gcol = self.gather[cols_l, :].ravel(order="F")
-        self.J_stage = _scatter(n_stage, nlp.nw, grow, gcol)
+        self.J_stage = _scatter(n_stage, nw, grow, gcol)
         hr, hc = (np.asarray(a, dtype=int) for a in self.sp_H.get_triplet())
         Hr, Hc = self.gather[hr, :].ravel(order="F"), self.gather[hc, :].ravel(order="F")
         upper = Hr <= Hc  # each local pair appears in both triangles: keep the one that is upper globally
-        self.H_stage = _scatter(nlp.nw, nlp.nw, Hr, Hc, keep=upper)
+        self.H_stage = _scatter(nw, nw, Hr, Hc, keep=upper)
         gfr = np.arange(self.nzl)
-        self.gf_stage = _scatter(nlp.nw, 1, self.gather[gfr, :].ravel(order="F"), np.zeros(self.nzl * N, int))
+        self.gf_stage = _scatter(nw, 1, self.gather[gfr, :].ravel(order="F"), np.zeros(self.nzl * N, int))
 
     def defect_jacobians(self, w: np.ndarray, c: np.ndarray):
         """Numeric (∂defects/∂vec X_k (N, m, m), ∂defects/∂x_k (N, m, nx)), m = nx d, from the Jacobian kernel."""
-        nlp = self.nlp
-        N, nx, d = nlp.N, nlp.nx, nlp.scheme.degree
+        L = self.layout
+        N = L.N
         if not hasattr(self, "_jac_num"):
             self._jac_num = self.K_jac.map(N)
             rows, cols = (np.asarray(a, dtype=int) for a in self.sp_J.get_triplet())
             self._jac_rc = (rows, cols)
         Z = np.asarray(w, float)[self.gather]
-        s = np.arange(N)[None, :] + nlp.grid_offset
+        s = np.arange(N)[None, :] + L.grid_offset
         _, Jnz, _, _ = self._jac_num(Z, np.tile(np.asarray(c, float)[:, None], (1, N)), s, float(N))
         rows, cols = self._jac_rc
-        m = nx * d
         dense = np.zeros((N, self.ngl, self.nzl))
-        dense[:, rows, cols] = np.asarray(Jnz).T  # the defects are the first m rows
-        off_X = nx + nlp.nv + nlp.nA  # z_k = (x_k, v_k, a_k, X_k, ...)
-        return dense[:, :m, off_X:off_X + m], dense[:, :m, :nx]
+        dense[:, rows, cols] = np.asarray(Jnz).T
+        r = L.rows.local("defects")
+        return dense[:, r, self.local["X"]], dense[:, r, self.local["xk"]]
 
     def stage_inputs(self, w, c):
         """(Z (nzl, N), C (nc, N), s (1, N), N) for the mapped kernels, MX."""
-        nlp = self.nlp
-        Z = ca.reshape(w[self.gather.ravel(order="F").tolist()], self.nzl, nlp.N)
-        s = ca.DM(np.arange(nlp.N) + nlp.grid_offset).T
-        return Z, ca.repmat(c, 1, nlp.N), s, ca.DM(float(nlp.N))
+        N = self.layout.N
+        Z = ca.reshape(w[self.gather.ravel(order="F").tolist()], self.nzl, N)
+        s = ca.DM(np.arange(N) + self.layout.grid_offset).T
+        return Z, ca.repmat(c, 1, N), s, ca.DM(float(N))
 
     def stage_eval(self, w, c):
         """(g_stage (N ngl,), f_stage scalar) of the intervals, MX."""
-        g, f = self.K_eval.map(self.nlp.N, "serial")(*self.stage_inputs(w, c))
+        g, f = self.K_eval.map(self.layout.N, "serial")(*self.stage_inputs(w, c))
         return ca.vec(g), ca.sum2(f)
 
     def stage_jacobian(self, w, c):
         """(g, ∂g/∂w sparse (N ngl, nw), f, ∇f (nw,)) of the intervals, MX."""
-        g, Jnz, f, gf = self.K_jac.map(self.nlp.N, "serial")(*self.stage_inputs(w, c))
+        g, Jnz, f, gf = self.K_jac.map(self.layout.N, "serial")(*self.stage_inputs(w, c))
         return ca.vec(g), self.J_stage(ca.vec(Jnz)), ca.sum2(f), self.gf_stage(ca.vec(gf))
 
     def stage_gradient(self, w, c):
         """(f, ∇f (nw,)) of the intervals' objective share, MX."""
-        f, gf = self.K_grad.map(self.nlp.N, "serial")(*self.stage_inputs(w, c))
+        f, gf = self.K_grad.map(self.layout.N, "serial")(*self.stage_inputs(w, c))
         return ca.sum2(f), self.gf_stage(ca.vec(gf))
 
     def stage_hessian(self, w, c, sigma, lam_stage):
         """Upper triangle of Σ_k ∇²(σ f_k + λ_kᵀ g_k), sparse (nw, nw), MX."""
-        N = self.nlp.N
+        N = self.layout.N
         Z, C, s, n = self.stage_inputs(w, c)
         Hnz = self.K_hess.map(N, "serial")(Z, C, s, n, ca.repmat(sigma, 1, N), ca.reshape(lam_stage, self.ngl, N))
         return self.H_stage(ca.vec(Hnz))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 from collections.abc import Callable, Sequence
 
 from flapopt.ocp.solution import Solution
@@ -31,10 +32,14 @@ def default_workers() -> int:
 
 
 def _run(i: int) -> dict:
-    sol = _JOB["fn"](_JOB["tasks"][i])
-    d = sol.to_dict(with_trajectories=False)
-    d["sweep_value"] = getattr(sol, "sweep_value", None)
-    return d
+    return _JOB["fn"](_JOB["tasks"][i]).to_dict(with_trajectories=False)
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent: a terminal sends SIGINT to the whole process group, and a
+    worker that raised KeyboardInterrupt would print its own traceback; the parent's interrupt
+    terminates the pool (and so the workers) when it leaves the ``with`` block."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def solve_many(fn: Callable, tasks: Sequence, *, nlp, workers: int | None = None,
@@ -71,12 +76,9 @@ def solve_many(fn: Callable, tasks: Sequence, *, nlp, workers: int | None = None
     _JOB.update(fn=fn, tasks=list(tasks))
     ctx = mp.get_context("fork")
     try:
-        with ctx.Pool(min(workers, len(tasks))) as pool:
+        with ctx.Pool(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
             for d in pool.imap(_run, range(len(tasks))):
-                sol = Solution.from_dict(d, nlp)
-                if d.get("sweep_value") is not None:
-                    sol.sweep_value = d["sweep_value"]
-                out.append(sol)
+                out.append(Solution.from_dict(d, nlp))
                 if stop is not None and stop(out):
                     pool.terminate()
                     break

@@ -38,11 +38,14 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError
+from flapopt.ocp.layout import KINDS
 from flapopt.ocp.ranges import check_parameter_range
 from flapopt.ocp.schemes import CollocationScheme
 from flapopt.ocp.transcription import Collocation
 
-KINDS = ("state", "control", "variable", "parameter")
+RESERVED = {"t": "time", "T": "the horizon"}
+"""Names :meth:`OCP.resolve` gives a meaning of its own; only a static variable may be called ``T``
+(the free horizon of :meth:`OCP.free_time` is one)."""
 
 
 @dataclasses.dataclass
@@ -163,13 +166,20 @@ class OCP:
     # ------------------------------------------------------------------------------------
     # declaration
     # ------------------------------------------------------------------------------------
-    def _declare(self, kind: str, name: str, shape: int, *, unit: str, bounds, scale, guess, value=None,
-                 description: str = "") -> ca.SX:
+    def _claim(self, kind: str, name) -> str:
+        """The one check of a new name of any kind (a symbol, an integral, an output): an identifier,
+        not ``t`` (nor ``T`` except for a static variable), used by nothing else of this problem."""
         if not isinstance(name, str) or not name.isidentifier():
             raise InputError(f"{kind} name must be an identifier, got {name!r}")
-        if name in self._decl or name in self._outputs or name == "T" and kind != "variable" \
-                or any(i.name == name for i in self._integrals):
+        if name in RESERVED and not (name == "T" and kind == "variable"):
+            raise InputError(f"name {name!r} is reserved for {RESERVED[name]} in problem {self.name!r}")
+        if name in self._decl or name in self._outputs or any(i.name == name for i in self._integrals):
             raise InputError(f"name {name!r} is already declared in problem {self.name!r}")
+        return name
+
+    def _declare(self, kind: str, name: str, shape: int, *, unit: str, bounds, scale, guess, value=None,
+                 description: str = "") -> ca.SX:
+        self._claim(kind, name)
         if isinstance(shape, bool) or int(shape) != shape or shape < 1:
             raise InputError(f"shape of {name!r} must be an integer >= 1, got {shape!r}")
         n = int(shape)
@@ -290,9 +300,7 @@ class OCP:
             raise InputError("integral() takes a scalar expression")
         if not (math.isfinite(scale) and scale > 0):
             raise InputError(f"scale of an integral must be finite and > 0, got {scale!r}")
-        name = name or f"integral_{len(self._integrals)}"
-        if name in self._decl or name in self._outputs or any(i.name == name for i in self._integrals):
-            raise InputError(f"name {name!r} is already declared in problem {self.name!r}")
+        name = self._claim("integral", name or f"integral_{len(self._integrals)}")
         self._check_symbols(e, f"integral {name!r}")
         sym = ca.SX.sym(name)
         self._integrals.append(Integral(name, sym, e, unit, float(scale)))
@@ -320,8 +328,7 @@ class OCP:
 
     def output(self, name: str, expr, *, unit: str = "") -> ca.SX:
         """A named derived quantity (path or point) for :meth:`Solution.sample` / ``value``."""
-        if name in self._decl or name in self._outputs or any(i.name == name for i in self._integrals):
-            raise InputError(f"name {name!r} is already declared in problem {self.name!r}")
+        self._claim("output", name)
         e = ca.SX(expr)
         self._check_symbols(e, f"output {name!r}")
         self._outputs[name] = (e, unit)

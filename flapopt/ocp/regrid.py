@@ -2,7 +2,7 @@
 
 A solution of an :class:`~flapopt.ocp.OCP` on one grid is sampled by name onto another grid for the
 primal start (:meth:`~flapopt.ocp.Solution.as_guess`). Its multipliers are functions of time too,
-but each kind of row of :mod:`flapopt.ocp.assembly` carries its own grid factor. With
+but each kind of row (:class:`flapopt.ocp.layout.Rows`) carries its own grid factor. With
 h = T/N, quadrature weights w_j and normalised time τ = (t − t₀)/T:
 
 * collocation defects are written per horizon (``N ·`` the interval residual ≈ T(ẋ − f)), so
@@ -78,9 +78,11 @@ def transfer_multipliers(nlp, sol) -> tuple[np.ndarray, np.ndarray]:
     ds, dt = src.scheme.degree, nlp.scheme.degree
     ws, wt = np.asarray(src.scheme.weights, float), np.asarray(nlp.scheme.weights, float)
     nx, nA = nlp.nx, nlp.nA
-    npath = (nlp._stage_rows - nlp._n_dyn_rows[0] - nlp._n_dyn_rows[1] - nA) // dt
+    Rs, Rt = src.layout.rows, nlp.layout.rows
+    npath = Rt.npath
     tps, tpt = _times(src, "points"), _times(nlp, "points")
     tns, tnt = _times(src, "nodes"), _times(nlp, "nodes")
+    ls = sol.lam_g
 
     def pointwise(vals_s, n):  # (Ns, ds, n) multipliers at collocation points -> (Nt, dt, n)
         dens = vals_s * Ns / ws[None, :, None]
@@ -88,28 +90,20 @@ def transfer_multipliers(nlp, sol) -> tuple[np.ndarray, np.ndarray]:
         out = _interp(nlp, tps, dens, tpt).reshape(n, Nt, dt).transpose(1, 2, 0)
         return out * wt[None, :, None] / Nt
 
-    Ls = sol.lam_g[:Ns * src._stage_rows].reshape(Ns, src._stage_rows)
-    Lt = np.zeros((Nt, nlp._stage_rows))
-    nd_s, nd_t = nx * ds, nx * dt
-    Lt[:, :nd_t] = pointwise(Ls[:, :nd_s].reshape(Ns, ds, nx), nx).reshape(Nt, nd_t)
-    Lt[:, nd_t:nd_t + nx] = _interp(nlp, tns[1:], Ls[:, nd_s:nd_s + nx].T, tnt[1:]).T
+    # rows("defects") and rows("path") are (rows per interval, N), point-major within an interval
+    lam_g[Rt.rows("defects")] = pointwise(ls[Rs.rows("defects")].T.reshape(Ns, ds, nx), nx).reshape(Nt, nx * dt).T
+    lam_g[Rt.rows("continuity")] = _interp(nlp, tns[1:], ls[Rs.rows("continuity")], tnt[1:])
     if nA:
-        acc = Ls[:, nd_s + nx:nd_s + nx + nA].T * Ns
-        Lt[:, nd_t + nx:nd_t + nx + nA] = _interp(nlp, _times(src, "mid"), acc, _times(nlp, "mid"), wrap=False).T / Nt
+        acc = ls[Rs.rows("accumulators")] * Ns
+        lam_g[Rt.rows("accumulators")] = _interp(nlp, _times(src, "mid"), acc, _times(nlp, "mid"), wrap=False) / Nt
     if npath:
-        ps = Ls[:, nd_s + nx + nA:].reshape(Ns, ds, npath)
-        Lt[:, nd_t + nx + nA:] = pointwise(ps, npath).reshape(Nt, dt * npath)
-    lam_g[:Nt * nlp._stage_rows] = Lt.ravel()
-    off_s, off_t = Ns * src._stage_rows, Nt * nlp._stage_rows
-    if nlp._n_links and src._n_links:
-        links = sol.lam_g[off_s:off_s + src._n_links].reshape(Ns - 1, nlp.nv).T
-        lam_g[off_t:off_t + nlp._n_links] = _interp(nlp, tns[1:-1], links, tnt[1:-1], wrap=False).T.ravel()
-    off_s += src._n_links
-    off_t += nlp._n_links
-    n_end_s, n_end_t = (sum(r[2] for r in g._end_rows) for g in (src, nlp))
-    if src._end_rows == nlp._end_rows:  # the same end-point rows (path, control bounds at t0/tf)
-        lam_g[off_t:off_t + n_end_t] = sol.lam_g[off_s:off_s + n_end_s]
-    lam_g[off_t + n_end_t:] = sol.lam_g[off_s + n_end_s:]  # point rows: the same on every grid
+        ps = ls[Rs.rows("path")].T.reshape(Ns, ds, npath)
+        lam_g[Rt.rows("path")] = pointwise(ps, npath).reshape(Nt, dt * npath).T
+    if Rt.n_links and Rs.n_links:
+        lam_g[Rt.rows("links")] = _interp(nlp, tns[1:-1], ls[Rs.rows("links")], tnt[1:-1], wrap=False)
+    if Rs.end_signature() == Rt.end_signature():  # the same end-point rows (path, control bounds at t0/tf)
+        lam_g[Rt.rows("ends")] = ls[Rs.rows("ends")]
+    lam_g[Rt.rows("points")] = ls[Rs.rows("points")]  # point rows: the same on every grid
     lx, ix_s, ix_t = sol.lam_x, src.idx, nlp.idx
     lam_x[ix_t["xk"]] = _interp(nlp, tns, lx[ix_s["xk"]], tnt) * Ns / Nt
     for key, n in (("X", nx), ("U", nlp.nu)):

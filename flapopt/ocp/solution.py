@@ -21,6 +21,7 @@ bound at the solution: an optimum on a bound is a finding, not a detail.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -28,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError
+from flapopt.ocp.assembly import point_symbols
 
 FLOQUET_TOL = 1e-9
 ACCEPTABLE = ("Solved_To_Acceptable_Level",)
@@ -59,8 +61,15 @@ def _scalar(a):
     return float(a[0]) if a.size == 1 else a
 
 
+@dataclasses.dataclass(eq=False, repr=False)
 class Solution:
     """The outcome of one solve of a :class:`~flapopt.ocp.transcription.Collocation`.
+
+    A record — every field below but ``nlp`` is serialised by :meth:`to_dict` and restored by
+    :meth:`from_dict` — and, while ``nlp`` is attached, a view on its NLP (:meth:`value`, :meth:`sample`,
+    :meth:`integral`). Fields change only through its methods (:meth:`add_check`, :meth:`add_stats`,
+    :meth:`mark_failed`, :meth:`count_preceding`, :meth:`record_sweep_value`); the problem's
+    ``summary`` dict is the one place callers add their own numbers.
 
     Attributes
     ----------
@@ -84,34 +93,48 @@ class Solution:
         ``build_s``, ``solve_s``, ``nlp_functions_s`` (wall-clock).
     stats : dict
         Selected solver statistics.
+    summary : dict
+        Scalar numbers the problem class adds (e.g. ``power_rms_W``).
+    sweep_value : float or None
+        The value of the swept quantity this solution belongs to (:func:`flapopt.ocp.sweep`).
+    w, lam_x, lam_g : (nw,), (nw,), (ng,) arrays or None
+        Decision vector and multipliers, scaled (CasADi's sign convention).
+    c : (nc,) array or None
+        The parameter vector of the solve.
+    trajectories : dict
+        ``"t"`` and every state, control and path output at the nodes (filled for JSON; a detached
+        solution samples from it).
+    nlp : Collocation or None
+        The NLP this solution is a view on (None when loaded from JSON without it).
     """
 
-    def __init__(self):
-        self.nlp = None
-        self.problem_name = ""
-        self.status = "unknown"
-        self.converged = False
-        self.objective = None
-        self.variables: dict = {}
-        self.parameters: dict = {}
-        self.integrals: dict = {}
-        self.T = float("nan")
-        self.floquet_multipliers = np.zeros(0, complex)
-        self.periodic = False
-        self.active_bounds: list = []
-        self.warnings: list = []
-        self.checks: dict = {}
-        self.iterations = 0
-        self.timings: dict = {}
-        self.stats: dict = {}
-        self.max_constraint_violation = float("nan")
-        self.summary: dict = {}
-        self.w = None
-        self.lam_x = None
-        self.lam_g = None
-        self._c = None
-        self._points = None
-        self._nodes: dict = {}
+    problem_name: str = ""
+    status: str = "unknown"
+    converged: bool = False
+    objective: float | None = None
+    variables: dict = dataclasses.field(default_factory=dict)
+    parameters: dict = dataclasses.field(default_factory=dict)
+    integrals: dict = dataclasses.field(default_factory=dict)
+    T: float = float("nan")
+    floquet_multipliers: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, complex))
+    periodic: bool = False
+    active_bounds: list = dataclasses.field(default_factory=list)
+    warnings: list = dataclasses.field(default_factory=list)
+    checks: dict = dataclasses.field(default_factory=dict)
+    iterations: int = 0
+    timings: dict = dataclasses.field(default_factory=dict)
+    stats: dict = dataclasses.field(default_factory=dict)
+    max_constraint_violation: float = float("nan")
+    summary: dict = dataclasses.field(default_factory=dict)
+    sweep_value: float | None = None
+    w: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+    c: np.ndarray | None = None
+    trajectories: dict = dataclasses.field(default_factory=dict)
+    nlp: object = dataclasses.field(default=None, repr=False)
+    # the view's own: the point values of w on its NLP (recomputed on attaching, never serialised)
+    _points: dict | None = dataclasses.field(default=None, init=False, repr=False)
 
     # ------------------------------------------------------------------------------------
     # construction
@@ -130,7 +153,7 @@ class Solution:
         self.w = np.asarray(sol["x"], float).ravel()
         self.lam_x = np.asarray(sol["lam_x"], float).ravel()
         self.lam_g = np.asarray(sol["lam_g"], float).ravel()
-        self._c = np.asarray(c, float)
+        self.c = np.asarray(c, float)
         f = float(sol["f"])
         self.objective = f if math.isfinite(f) else None
         self.iterations = int(stats.get("iter_count", 0))
@@ -154,66 +177,54 @@ class Solution:
         self.problem_name = nlp.ocp.name
         self.periodic = nlp.periodic
         self.status = status
-        self._c = np.asarray(c, float)
+        self.c = np.asarray(c, float)
         self.w = np.full(nlp.nw, np.nan)
-        self.parameters = _named(nlp.ocp, "parameter", self._c)
+        self.parameters = nlp.layout.names.split("parameter", self.c)
         return self
 
     def _fill_values(self):
         nlp, o = self.nlp, self.nlp.ocp
-        v0, I, b0, bf, t0, T, _J, _q = (np.asarray(x, float) for x in nlp._values(self.w, self._c))
-        self._points = {"v": v0.ravel(), "I": I.ravel(), "b0": b0.ravel(), "bf": bf.ravel(),
-                        "t0": float(t0.ravel()[0]), "T": float(T.ravel()[0])}
-        self.T = float(T.ravel()[0])
-        self.variables = _named(o, "variable", v0.ravel())
-        self.parameters = _named(o, "parameter", self._c)
-        self.integrals = {i.name: float(I.ravel()[k]) for k, i in enumerate(o.integrals)}
+        pv = nlp.assembled.values(self.w, self.c)
+        self._points = {"v": pv.v, "I": pv.I, "b0": pv.b0, "bf": pv.bf, "t0": pv.t0, "T": pv.T}
+        self.T = pv.T
+        self.variables = nlp.layout.names.split("variable", pv.v)
+        self.parameters = nlp.layout.names.split("parameter", self.c)
+        self.integrals = {i.name: float(pv.I[k]) for k, i in enumerate(o.integrals)}
 
     def _fill_floquet(self):
         nlp, o = self.nlp, self.nlp.ocp
         if not nlp.periodic or nlp.nx == 0 or not np.all(np.isfinite(self.w)):
             return
-        Phi = nlp.monodromy(self.w, self._c)
+        Phi = nlp.monodromy(self.w, self.c)
         sel = o._stability_states
         if sel is not None:
-            idx, off = [], 0
-            for nm in o.names("state"):
-                n = o.declared(nm).size
-                if nm in sel:
-                    idx.extend(range(off, off + n))
-                off += n
+            idx = nlp.layout.names.indices("state", sel)
             Phi = Phi[np.ix_(idx, idx)]
         self.floquet_multipliers = np.linalg.eigvals(Phi) if Phi.size else np.zeros(0, complex)
 
     def _fill_active(self, g, lbw, ubw):
-        nlp, o = self.nlp, self.nlp.ocp
-        w = self.w
+        L = self.nlp.layout
+        w, C = self.w, L.columns
         out = []
-        for kind, keys in (("variable", ("v",)), ("state", ("xk", "X")), ("control", ("U",))):
-            off = 0
-            for nm in o.names(kind):
-                dcl = o.declared(nm)
-                for e in range(dcl.size):
-                    row = off + e
-                    cols = np.concatenate([nlp.idx[k][row] if k != "v" else nlp.idx[k][row, :1] for k in keys])
-                    if kind == "variable" and lbw[cols[0]] == ubw[cols[0]]:
-                        continue  # a fixed variable is a setting, not a finding
-                    for side, b in (("lower", lbw), ("upper", ubw)):
-                        bv = b[cols]
-                        fin = np.isfinite(bv)
-                        hit = fin & (np.abs(w[cols] - bv) <= BOUND_TOL * np.maximum(1.0, np.abs(bv)))
-                        if hit.any():
-                            label = nm if dcl.size == 1 else f"{nm}[{e}]"
-                            out.append({"name": label, "kind": kind, "side": side,
-                                        "bound": float(bv[hit][0] * _scale_of(nlp, kind, row)),
-                                        "nodes": int(hit.sum()) if kind != "variable" else None})
-                off += dcl.size
+        for kind, keys, scale in (("variable", ("v",), L.vs), ("state", ("xk", "X"), L.xs), ("control", ("U",), L.us)):
+            for row, label in enumerate(L.names.labels(kind)):
+                cols = np.concatenate([C.block(k)[row] if k != "v" else C.v[row, :1] for k in keys])
+                if kind == "variable" and lbw[cols[0]] == ubw[cols[0]]:
+                    continue  # a fixed variable is a setting, not a finding
+                for side, b in (("lower", lbw), ("upper", ubw)):
+                    bv = b[cols]
+                    fin = np.isfinite(bv)
+                    hit = fin & (np.abs(w[cols] - bv) <= BOUND_TOL * np.maximum(1.0, np.abs(bv)))
+                    if hit.any():
+                        out.append({"name": label, "kind": kind, "side": side, "bound": float(bv[hit][0] * scale[row]),
+                                    "nodes": int(hit.sum()) if kind != "variable" else None})
         # inequality constraints on a bound
-        ineq = nlp.lbg < nlp.ubg
-        for side, b in (("lower", nlp.lbg), ("upper", nlp.ubg)):
+        lbg, ubg = self.nlp.lbg, self.nlp.ubg
+        ineq = lbg < ubg
+        for side, b in (("lower", lbg), ("upper", ubg)):
             hit = ineq & np.isfinite(b) & (np.abs(g - b) <= 1e-7 + BOUND_TOL * np.abs(b))
             if hit.any():
-                for name, kind, count, first in _constraint_names(nlp, np.flatnonzero(hit)):
+                for name, kind, count, first in _constraint_names(L.rows, np.flatnonzero(hit)):
                     out.append({"name": name, "kind": kind, "side": side, "bound": float(b[first]), "nodes": count})
         self.active_bounds = out
         if out:
@@ -222,7 +233,7 @@ class Solution:
     def _fill_nodes(self):
         """States, controls and path outputs at the nodes, for JSON and detached solutions."""
         t, vals = self.sample_all()
-        self._nodes = {"t": t, **vals}
+        self.trajectories = {"t": t, **vals}
 
     # ------------------------------------------------------------------------------------
     # verdicts
@@ -248,6 +259,26 @@ class Solution:
         self.checks[name] = {"passed": bool(passed), **details}
         if not passed:
             self.warnings.append(f"check failed: {name}")
+
+    def add_stats(self, **stats) -> None:
+        """Add solver statistics (how the result was reached: a continuation, a second solver)."""
+        self.stats.update(stats)
+
+    def mark_failed(self, status: str) -> None:
+        """Declare this result not converged, with the reason as its status (e.g. an optimum another
+        solver did not confirm)."""
+        self.status = str(status)
+        self.converged = False
+
+    def count_preceding(self, first: Solution) -> None:
+        """Count the iterations and solve time of a solve this one continued from (a fatrop solve that
+        this Ipopt solve verified), so the result reports the whole cost."""
+        self.iterations += first.iterations
+        self.timings["solve_s"] = first.timings.get("solve_s", 0.0) + self.timings.get("solve_s", 0.0)
+
+    def record_sweep_value(self, value: float) -> None:
+        """The value of the swept quantity (parameter, fixed variable, bound) this solution was solved at."""
+        self.sweep_value = float(value)
 
     @property
     def reasons(self) -> list[str]:
@@ -282,7 +313,7 @@ class Solution:
             if item == "objective":
                 return self.objective
             if self.nlp is None:
-                if item in self._nodes:
+                if item in self.trajectories:
                     raise InputError(f"{item!r} is a trajectory: use sample({item!r})")
                 raise InputError(f"{item!r} is not stored in this solution")
             o = self.nlp.ocp
@@ -343,8 +374,8 @@ class Solution:
         values : (M,) array for scalars, (M, n) otherwise
         """
         if self.nlp is None:
-            if isinstance(item, str) and item in self._nodes and (isinstance(grid, str) and grid == "nodes"):
-                return np.asarray(self._nodes["t"]), np.asarray(self._nodes[item])
+            if isinstance(item, str) and item in self.trajectories and (isinstance(grid, str) and grid == "nodes"):
+                return np.asarray(self.trajectories["t"]), np.asarray(self.trajectories[item])
             raise InputError("a solution loaded from JSON can only sample stored names on grid='nodes'")
         self._require()
         key, expr = self._expression(item)
@@ -404,11 +435,11 @@ class Solution:
 
     def _point_args(self):
         P = self._points
-        return [P["v"] * 1.0, self._c, P["I"], P["b0"], P["bf"], P["t0"], P["t0"] + P["T"]]
+        return [P["v"] * 1.0, self.c, P["I"], P["b0"], P["bf"], P["t0"], P["t0"] + P["T"]]
 
     def _point_function(self, expr):
         o = self.nlp.ocp
-        syms = [o.symbols("variable"), o.symbols("parameter"), *self.nlp._point_symbols()]
+        syms = [o.symbols("variable"), o.symbols("parameter"), *point_symbols(o)]
         return ca.Function("point_value", syms, [expr])
 
     def _expression(self, item):
@@ -464,16 +495,17 @@ class Solution:
             "periodic": self.periodic, "active_bounds": self.active_bounds, "warnings": self.warnings,
             "checks": self.checks, "iterations": self.iterations, "timings": self.timings, "stats": self.stats,
             "max_constraint_violation": self.max_constraint_violation, "summary": self.summary,
+            "sweep_value": self.sweep_value,
         }
         if with_trajectories:
-            if not self._nodes and self.nlp is not None and self.w is not None and np.all(np.isfinite(self.w)):
+            if not self.trajectories and self.nlp is not None and self.w is not None and np.all(np.isfinite(self.w)):
                 self._fill_nodes()
-            d["trajectories"] = self._nodes
+            d["trajectories"] = self.trajectories
         if with_vectors:
             d["w"] = self.w
             d["lam_x"] = self.lam_x
             d["lam_g"] = self.lam_g
-            d["c"] = self._c
+            d["c"] = self.c
         return _clean(d)
 
     def to_json(self, **kw) -> str:
@@ -501,11 +533,12 @@ class Solution:
         self.stats = dict(d.get("stats", {}))
         self.max_constraint_violation = d.get("max_constraint_violation")
         self.summary = dict(d.get("summary", {}))
-        self._nodes = {k: np.asarray(v, float) for k, v in (d.get("trajectories") or {}).items()}
+        self.sweep_value = None if d.get("sweep_value") is None else float(d["sweep_value"])
+        self.trajectories = {k: np.asarray(v, float) for k, v in (d.get("trajectories") or {}).items()}
         for key in ("w", "lam_x", "lam_g"):
             if d.get(key) is not None:
                 setattr(self, key, np.array([np.nan if v is None else v for v in d[key]], float))
-        self._c = None if d.get("c") is None else np.asarray(d["c"], float)
+        self.c = None if d.get("c") is None else np.asarray(d["c"], float)
         if nlp is not None:
             if self.w is None or self.w.size != nlp.nw:
                 raise InputError(f"this solution does not belong to that NLP ({nlp.nw} variables expected)")
@@ -519,72 +552,15 @@ class Solution:
                 f"objective={self.objective!r}, iterations={self.iterations})")
 
 
-def _named(o, kind: str, vec: np.ndarray) -> dict:
-    out, off = {}, 0
-    for nm in o.names(kind):
-        n = o.declared(nm).size
-        val = vec[off:off + n]
-        out[nm] = float(val[0]) if n == 1 else [float(v) for v in val]
-        off += n
-    return out
-
-
-def _scale_of(nlp, kind: str, row: int) -> float:
-    return float({"variable": nlp.vs, "state": nlp.xs, "control": nlp.us}[kind][row])
-
-
-def _constraint_names(nlp, rows: np.ndarray):
-    """(name, kind, count, first row) for constraint rows (path rows of all intervals grouped by constraint).
-
-    Row order (:mod:`flapopt.ocp.assembly`): interval blocks, statics links, end rows, point rows. The
-    end rows of kind ``control`` bound the controls' values at an end (those with a finite bound, in
-    declaration order): each is named by its control (``"u at t0"``).
-    """
-    path = nlp._path
-    npath = sum(int(c.expr.numel()) for c in path)
-    n_eq_stage = nlp._stage_rows - nlp.scheme.degree * npath
+def _constraint_names(rows, which: np.ndarray):
+    """(name, kind, count, first row) of inequality rows, grouped by name (:meth:`Rows.label`): a path
+    constraint's rows of all intervals together; an end row is named with its end (``"u at t0"``)."""
     counts: dict = {}
     first: dict = {}
-    o = nlp.ocp
-    clo, chi = nlp._declared_bounds("control") if nlp.nu else (np.zeros(0), np.zeros(0))
-    entries = [nm if o.declared(nm).size == 1 else f"{nm}[{e}]" for nm in o.names("control")
-               for e in range(o.declared(nm).size)]
-    bounded = [entries[i] for i in np.flatnonzero(np.isfinite(clo) | np.isfinite(chi))]
-
-    def add(key, row):
+    for r in which:
+        key = rows.label(r)
+        if key is None:
+            continue  # equalities (defects, continuity, accumulators, links)
         counts[key] = counts.get(key, 0) + 1
-        first.setdefault(key, int(row))
-
-    for r in rows:
-        if r < nlp._n_stage_total:
-            local = r % nlp._stage_rows - n_eq_stage
-            if local >= 0 and npath:
-                add((_path_name(path, int(local) % npath), "path"), r)
-            continue
-        r2 = r - nlp._n_stage_total - nlp._n_links
-        if r2 < 0:
-            continue  # statics links are equalities
-        for label, kind, n in nlp._end_rows:
-            if r2 < n:
-                name = _path_name(path, r2) if kind == "path" else bounded[r2]
-                add((f"{name} at {label}", "path" if kind == "path" else "control"), r)
-                break
-            r2 -= n
-        else:
-            off = 0
-            for c in nlp._point_constraints:
-                n = int(c.expr.numel())
-                if off <= r2 < off + n:
-                    add((c.name, "point"), r)
-                off += n
+        first.setdefault(key, int(r))
     return [(n, k, c, first[(n, k)]) for (n, k), c in counts.items()]
-
-
-def _path_name(path, j: int) -> str:
-    off = 0
-    for c in path:
-        n = int(c.expr.numel())
-        if off <= j < off + n:
-            return c.name if n == 1 else f"{c.name}[{j - off}]"
-        off += n
-    return "path"

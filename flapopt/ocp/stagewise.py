@@ -37,6 +37,7 @@ import numpy as np
 
 from flapopt.errors import InputError
 from flapopt.ocp.kernels import FLAGS, _scatter, compile_library
+from flapopt.ocp.layout import INTERVAL_ROWS
 from flapopt.ocp.solution import Solution
 
 FATROP_DEFAULTS = {"print_level": 0, "tol": 1e-10, "max_iter": 500}
@@ -75,9 +76,9 @@ class StagewiseForm:
     # -- variables ------------------------------------------------------------------------------
     def _layout(self):
         nlp = self.nlp
-        N, d = nlp.N, nlp.scheme.degree
+        N = nlp.N
         nx, nu, nv, nA = nlp.nx, nlp.nu, nlp.nv, nlp.nA
-        idx = nlp.idx
+        C = nlp.layout.columns
         off = 0
         zmap, primary_of = [], []  # z -> w index (-1: computed), and whether z is the primary entry
 
@@ -93,20 +94,19 @@ class StagewiseForm:
         for k in range(N + 1):
             start = off
             last = k == N
-            xw = idx["xk"][:, k]
-            s = {"x": take(nx, xw, primary=not (last and nlp.periodic)),
-                 "v": take(nv, idx["v"][:, min(k, N - 1)], primary=not last),
-                 "a": take(nA, idx["a"][:, k], primary=True)}
+            s = {"xk": take(nx, C.at("xk", k), primary=not (last and nlp.periodic)),
+                 "v": take(nv, C.at("v", min(k, N - 1)), primary=not last),
+                 "a": take(nA, C.at("a", k), primary=True)}
             if k >= 1:
-                s["x0"] = take(nx, idx["xk"][:, 0])
+                s["x0"] = take(nx, C.at("xk", 0))
                 s["u0"] = take(nu)
             if last:
                 s["uf"] = take(nu)
             self.nxs.append(off - start)
             start = off
             if not last:
-                s["X"] = take(nx * d, idx["X"][:, k * d:(k + 1) * d].ravel(order="F"), primary=True)
-                s["U"] = take(nu * d, idx["U"][:, k * d:(k + 1) * d].ravel(order="F"), primary=True)
+                s["X"] = take(C.at("X", k).size, C.at("X", k), primary=True)
+                s["U"] = take(C.at("U", k).size, C.at("U", k), primary=True)
             self.nus.append(off - start)
             self.st.append(s)
         self.nz = off
@@ -119,34 +119,31 @@ class StagewiseForm:
         self.bounded = prim.copy()  # copies are free; only v_0 of the statics carries the bounds
         for k in range(1, N):
             self.bounded[self.st[k]["v"]] = False
-        # the local variables of the interval kernels, in z
-        ker = nlp.kernels
-        cols = []
-        for k in range(N):
-            a, b = self.st[k], self.st[k + 1]
-            cols.append(np.concatenate([a["x"], a["v"], a["a"], a["X"], a["U"], b["x"], b["a"]]))
-        self.gather = np.stack(cols, axis=1)
-        assert self.gather.shape[0] == ker.nzl
+        # the local variables of the interval kernels, in z: the layout's order, this form's stages
+        self.gather = C.interval_columns(lambda block, k: self.st[k][block])
+        assert self.gather.shape[0] == nlp.kernels.nzl
 
     # -- rows -------------------------------------------------------------------------------------
     def _rows(self):
         """Row order (stage by stage, gap rows first) and where each kernel row and rest row goes."""
         nlp = self.nlp
         N, d = nlp.N, nlp.scheme.degree
-        nx, nu, nv, nA = nlp.nx, nlp.nu, nlp.nv, nlp.nA
-        m = nx * d
-        n_path = nlp._path_bounds[0].size * d
+        nx, nu, nv = nlp.nx, nlp.nu, nlp.nv
+        R = nlp.layout.rows
         ngl = nlp.kernels.ngl
-        assert ngl == m + nx + nA + n_path
-        # the kernel's local rows: defects (m), continuity xend − x_{k+1} (nx), accumulators ×N (nA), path
-        self.div_rows = np.r_[np.ones(m), -np.ones(nx), np.full(nA, float(N)), np.ones(n_path)]
+        assert ngl == R.per_interval
+        local = {b: np.arange(R.local(b).start, R.local(b).stop) for b in INTERVAL_ROWS}
+        # the kernel's local rows divided by: continuity xend − x_{k+1} flipped, accumulators (×N) by N
+        self.div_rows = np.ones(ngl)
+        self.div_rows[local["continuity"]] = -1.0
+        self.div_rows[local["accumulators"]] = float(N)
         self.kernel_row = np.full((ngl, N), -1, int)
         self.rest_specs = []  # (kind, k, size) in row order, for the rest function
         row = 0
         self.ngs = []
         self.link_rows = np.zeros((nv, N), int)
         lo, hi = [], []
-        plo, phi = nlp._path_bounds
+        plo, phi = R.path_lower, R.path_upper
 
         def rest(kind, k, size, lower=None, upper=None):
             nonlocal row
@@ -162,59 +159,43 @@ class StagewiseForm:
             hi.append(np.zeros(local.size) if upper is None else upper)
             row += local.size
 
-        self._ends = self._end_blocks()
         for k in range(N):
             start = row
-            kernel(np.arange(m, m + nx), k)  # x_{k+1}
+            kernel(local["continuity"], k)  # x_{k+1}
             self.link_rows[:, k] = row + np.arange(nv)
             rest("link", k, nv)  # v_{k+1}
-            kernel(np.arange(m + nx, m + nx + nA), k)  # a_{k+1}
+            kernel(local["accumulators"], k)  # a_{k+1}
             rest("x0", k, nx)
             rest("u0", k, nu)
             if k == N - 1:
                 rest("uf", k, nu)
             assert row - start == self.nxs[k + 1]
             start = row
-            kernel(np.arange(m), k)
-            kernel(np.arange(m + nx + nA, ngl), k, np.tile(plo, d), np.tile(phi, d))
+            kernel(local["defects"], k)
+            kernel(local["path"], k, np.tile(plo, d), np.tile(phi, d))
             if k == 0:
-                for label, kind, size, blo, bhi in self._ends:
-                    if label == "t0":
-                        rest(f"end:{kind}:t0", 0, size, blo, bhi)
+                for e in R.ends:
+                    if e.label == "t0":
+                        rest(f"end:{e.kind}:t0", 0, e.size, e.lower, e.upper)
             self.ngs.append(row - start)
         start = row
-        for label, kind, size, blo, bhi in self._ends:
-            if label == "tf":
-                rest(f"end:{kind}:tf", N, size, blo, bhi)
-        pts = nlp._point_constraints
-        if pts:
-            size = int(sum(c.lower.size for c in pts))
-            rest("point", N, size, np.concatenate([c.lower for c in pts]), np.concatenate([c.upper for c in pts]))
+        for e in R.ends:
+            if e.label == "tf":
+                rest(f"end:{e.kind}:tf", N, e.size, e.lower, e.upper)
+        if R.points:
+            rest("point", N, int(sum(p.size for p in R.points)), np.concatenate([p.lower for p in R.points]),
+                 np.concatenate([p.upper for p in R.points]))
         if nlp.periodic:
             rest("periodic", N, nx)
         self.ngs.append(row - start)
         self.ng = row
         self.lbg, self.ubg = np.concatenate(lo), np.concatenate(hi)
 
-    def _end_blocks(self):
-        """The Collocation's rows at the horizon ends (label, kind, size, lower, upper), in its order."""
-        nlp = self.nlp
-        out = []
-        plo, phi = nlp._path_bounds
-        clo, chi = nlp._declared_bounds("control") if nlp.nu else (np.zeros(0), np.zeros(0))
-        fin = np.isfinite(clo) | np.isfinite(chi)
-        for label, kind, size in nlp._end_rows:
-            if kind == "path":
-                out.append((label, kind, size, plo, phi))
-            else:
-                out.append((label, kind, size, clo[fin], chi[fin]))
-        return out
-
     # -- functions ----------------------------------------------------------------------------------
     def _rest_function(self):
         """The rows that are not interval kernels (links, copies, ends, points, periodicity) and the
         objective's point part, as one SX function of (z, c)."""
-        nlp, o, sch = self.nlp, self.nlp.ocp, self.nlp.scheme
+        nlp, sch = self.nlp, self.nlp.scheme
         N, d, nu = nlp.N, sch.degree, nlp.nu
         z, c = ca.SX.sym("z", self.nz), ca.SX.sym("c", nlp.nc)
         S = lambda k, key: z[self.st[k][key].tolist()] if self.st[k][key].size else ca.SX(0, 1)  # noqa: E731
@@ -224,55 +205,51 @@ class StagewiseForm:
             return ca.reshape(S(k, "U"), nu, d) if nu else ca.SX(0, d)
 
         u0_0 = ca.mtimes(U(0), cas) if nu else ca.SX(0, 1)
-        _, _, _, vsym, csym = nlp._substitutions()
-        Tf = ca.Function("T", [vsym, csym], [o.T])
+        P = nlp.assembled.pieces
         lift_pos = {k: j for j, k in enumerate(nlp.lifted)}
 
         def points_at(k_v, x0, u0, xf, uf, aN):
             v = S(k_v, "v") * nlp.vs if nlp.nv else ca.SX(0, 1)
-            T = Tf(v, c)
+            T = P.horizon(v, c)
             ts = nlp.grid_offset * T / N
             I_lift = aN * nlp.Is if nlp.nA else ca.SX(0, 1)
             I_z = ca.vertcat(*[I_lift[lift_pos[k]] if k in lift_pos else ca.SX(0.0) for k in range(nlp.nI)]) \
                 if nlp.nI else ca.SX(0, 1)
-            b0 = nlp._boundary_vector(x0 * nlp.xs, u0 * nlp.us)
-            bf = nlp._boundary_vector(xf * nlp.xs, uf * nlp.us)
+            b0 = ca.vertcat(x0 * nlp.xs, u0 * nlp.us)  # the order of OCP.boundary_symbols
+            bf = ca.vertcat(xf * nlp.xs, uf * nlp.us)
             return v, T, ts, (v, c, I_z, b0, bf, ts, ts + T)
 
         # the point values at the two ends, built once: (v, T, t_start, arguments of the point functions)
-        at_start = points_at(0, S(0, "x"), u0_0, S(0, "x"), u0_0, S(0, "a"))
-        at_end = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "x"), S(N, "uf"), S(N, "a"))
-        pargs = [vsym, csym, *nlp._point_symbols()]
+        at_start = points_at(0, S(0, "xk"), u0_0, S(0, "xk"), u0_0, S(0, "a"))
+        at_end = points_at(N, S(N, "x0"), S(N, "u0"), S(N, "xk"), S(N, "uf"), S(N, "a"))
+        ends = {(e.label, e.kind): e for e in nlp.layout.rows.ends}
         rows = []
         for kind, k, _size, _row in self.rest_specs:
             if kind == "link":
                 rows.append(S(k + 1, "v") - S(k, "v"))
             elif kind == "x0":
-                rows.append(S(k + 1, "x0") - (S(0, "x") if k == 0 else S(k, "x0")))
+                rows.append(S(k + 1, "x0") - (S(0, "xk") if k == 0 else S(k, "x0")))
             elif kind == "u0":
                 rows.append(S(k + 1, "u0") - (u0_0 if k == 0 else S(k, "u0")))
             elif kind == "uf":
                 rows.append(S(N, "uf") - (ca.mtimes(U(N - 1), cb1) if nu else ca.SX(0, 1)))
             elif kind == "periodic":
-                rows.append(S(N, "x") - S(N, "x0"))
+                rows.append(S(N, "xk") - S(N, "x0"))
             elif kind.startswith("end:"):
                 _, what, label = kind.split(":")
                 if label == "t0":
                     v, T, ts, _ = at_start
-                    te, xe, ue = ts, S(0, "x") * nlp.xs, u0_0 * nlp.us
+                    te, xe, ue = ts, S(0, "xk") * nlp.xs, u0_0 * nlp.us
                 else:
                     v, T, ts, _ = at_end
-                    te, xe, ue = ts + T, S(N, "x") * nlp.xs, S(N, "uf") * nlp.us
+                    te, xe, ue = ts + T, S(N, "xk") * nlp.xs, S(N, "uf") * nlp.us
                 if what == "path":
-                    rows.append(nlp._f_pointwise(te, xe, ue, v, c, ca.DM.zeros(nlp.nz))[2])
+                    rows.append(P.pointwise(te, xe, ue, v, c, ca.DM.zeros(P.nz))[2])
                 else:
-                    clo, chi = nlp._declared_bounds("control")
-                    fin = np.isfinite(clo) | np.isfinite(chi)
-                    rows.append(ue[np.flatnonzero(fin).tolist()])
+                    rows.append(ue[list(ends[(label, what)].entries)])
             elif kind == "point":
-                point_g = ca.Function("point_g", pargs, [ca.vertcat(*[p.expr for p in nlp._point_constraints])])
-                rows.append(point_g(*at_end[3]))
-        J = ca.densify(ca.Function("objective_rest", pargs, [nlp._objective_rest])(*at_end[3]))
+                rows.append(P.point_g(*at_end[3]))
+        J = ca.densify(P.objective_rest(*at_end[3]))
         g = ca.vertcat(*rows) if rows else ca.SX(0, 1)
         self.n_rest = int(g.numel())
         self.R = ca.Function("rest", [z, c], [g, J])
@@ -360,7 +337,8 @@ class StagewiseForm:
         self._rest_function()
         self.problem = self._ad_problem()
         self.library = self._library() if nlp.kernels.mode == "compiled" else None
-        self._g_orig = ca.Function("g_orig", [nlp._nlp["x"], nlp._nlp["p"]], [nlp._nlp["g"]])
+        prob = nlp.assembled.problem
+        self._g_orig = ca.Function("g_orig", [prob["x"], prob["p"]], [prob["g"]])
 
     def solver(self, max_iter: int | None = None, options: dict | None = None):
         """A fatrop solver of the stage-wise NLP (one per iteration limit; built on first use)."""
@@ -400,27 +378,23 @@ class StagewiseForm:
     def multipliers(self, lam_z: np.ndarray, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lam_x, lam_g) of the Collocation NLP from the stage-wise multipliers (see module docstring)."""
         nlp = self.nlp
-        N, nv = nlp.N, nlp.nv
+        N = nlp.N
         lam_x = np.asarray(lam_z, float)[self.primary]
         lam_x[~self.bounded[self.primary]] = 0.0
         mu = np.asarray(mu, float)
+        R = nlp.layout.rows
         lam_g = np.zeros(nlp.ng)
-        n_st = N * nlp.kernels.ngl
-        lam_g[:n_st] = (mu[self.kernel_row] / self.div_rows[:, None]).ravel(order="F")
-        r = n_st
-        if nlp._n_links:
-            links = mu[self.link_rows[:, :N - 1]] - mu[self.link_rows[:, N - 1:N]]
-            lam_g[r:r + nv * (N - 1)] = links.ravel(order="F")
-            r += nv * (N - 1)
+        lam_g[R.rows("intervals")] = mu[self.kernel_row] / self.div_rows[:, None]
+        if R.n_links:
+            lam_g[R.rows("links")] = mu[self.link_rows[:, :N - 1]] - mu[self.link_rows[:, N - 1:N]]
         by_kind = {kind: row for kind, _, _, row in self.rest_specs}
-        for label, kind, size in nlp._end_rows:
-            src = by_kind[f"end:{kind}:{label}"]
-            lam_g[r:r + size] = mu[src:src + size]
-            r += size
-        if nlp._point_constraints:
+        for e in R.ends:
+            src = by_kind[f"end:{e.kind}:{e.label}"]
+            lam_g[e.rows] = mu[src:src + e.size]
+        if R.points:
             src = by_kind["point"]
-            size = nlp.ng - r
-            lam_g[r:] = mu[src:src + size]
+            rows = R.rows("points")
+            lam_g[rows] = mu[src:src + rows.size]
         return lam_x, lam_g
 
     # -- one solve ------------------------------------------------------------------------------
@@ -448,5 +422,5 @@ class StagewiseForm:
         st["success"] = bool(stats.get("success"))
         out = Solution.from_nlp(nlp, {"x": w, "lam_x": lam_x, "lam_g": lam_g, "f": float(sol["f"]), "g": g},
                                 st, c, lbw, ubw, elapsed)
-        out.stats["solver"] = "fatrop"
+        out.add_stats(solver="fatrop")
         return out

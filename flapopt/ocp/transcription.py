@@ -33,8 +33,9 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import CompilerUnavailable, InputError
-from flapopt.ocp.assembly import assemble, build_interval, make_solver
+from flapopt.ocp.assembly import assemble, build_pieces, make_solver, point_symbols
 from flapopt.ocp.kernels import MODES, Kernels
+from flapopt.ocp.layout import Layout
 from flapopt.ocp.ranges import check_parameter_range
 from flapopt.ocp.regrid import transfer_multipliers
 from flapopt.ocp.schemes import CollocationScheme
@@ -132,7 +133,8 @@ class Collocation:
     kernels : {"compiled", "interpreted", "expanded", "required"}, optional
         How the NLP's functions are evaluated (:mod:`flapopt.ocp.kernels`): per-interval kernels
         compiled to C once per structure (default, env ``FLAPOPT_KERNELS``), the same kernels
-        interpreted, or the whole NLP expanded to SX (flapopt ≤ 0.1). Without a working C compiler
+        interpreted, or the whole NLP expanded to SX (CasADi's own derivatives: the reference the
+        kernels are tested against). Without a working C compiler
         "compiled" falls back to "interpreted" with a warning; "required" raises
         :class:`~flapopt.errors.CompilerUnavailable` instead.
     compiled : bool, optional
@@ -140,8 +142,20 @@ class Collocation:
     path_at_ends : bool
         Impose path constraints and control bounds also at t₀ (and t_f) where these are not
         collocation points, with the control polynomial extrapolated there (default). ``False``
-        imposes them at the collocation points only (flapopt ≤ 0.1; the control that a simulation
-        applies may then violate them between t₀ and the first point).
+        imposes them at the collocation points only (the problems of ``tests/test_refactor_numbers.py``
+        are stated so; the control that a simulation applies may then violate them between t₀ and the
+        first point).
+
+    Attributes
+    ----------
+    layout : Layout
+        Where every variable and row sits (:mod:`flapopt.ocp.layout`); ``nx``, ``nw``, ``idx``, … are
+        read from it.
+    assembled : Assembled
+        The NLP Ipopt solves (:class:`flapopt.ocp.assembly.Assembled`); ``ng``, ``lbg``, ``ubg`` are
+        read from it.
+    kernels : Kernels or None
+        The interval kernels (None for the expanded NLP).
     """
 
     def __init__(self, ocp: OCP, intervals: int = 40, scheme: CollocationScheme | None = None, *,
@@ -155,135 +169,68 @@ class Collocation:
             raise InputError("grid_offset is for periodic problems only (t0 is the start of the horizon)")
         ocp.check()
         self.ocp = ocp
-        self.N = int(intervals)
         self.scheme = scheme or CollocationScheme()
-        self.grid_offset = float(grid_offset)
         self.path_at_ends = bool(path_at_ends)
         self.options = {**IPOPT_DEFAULTS, "ipopt.max_wall_time": solve_time_limit_s(), **(ipopt_options or {})}
         required = compiled == "required" or kernels == "required"
         mode = _kernel_mode(kernels, compiled)
         t0 = time.perf_counter()
-        self._sizes()
-        build_interval(self)
-        self.kernels = None
-        self.compile_note = None
-        if mode != "expanded" and self._path_needs_z:
-            mode = "expanded"  # path constraints on integrals or boundary values couple the intervals
-            self.compile_note = "expanded: path constraints refer to point values"
         # one copy of the statics per interval in every mode: the expanded NLP needs it for a linear build,
         # and one NLP for all modes gives the same Ipopt path and the same optimum on every path (sharing
         # them in kernel mode is 25 % cheaper per iteration but takes more iterations from common starts)
-        self._layout()
+        self.layout = Layout.build(ocp, int(intervals), self.scheme, grid_offset=float(grid_offset),
+                                   path_at_ends=self.path_at_ends)
+        pieces = build_pieces(ocp, self.layout, self.scheme)
+        self.kernels = None
+        self.compile_note = None
+        if mode != "expanded" and pieces.path_needs_z:
+            mode = "expanded"  # path constraints on integrals or boundary values couple the intervals
+            self.compile_note = "expanded: path constraints refer to point values"
         if mode != "expanded":
             try:
-                self.kernels = Kernels(self, mode)
+                self.kernels = Kernels(self.layout, pieces, mode)
             except CompilerUnavailable as exc:
                 if required:
                     raise
                 self.compile_note = f"interpreted kernels (fallback): {exc}"
                 warnings.warn(f"flapopt: {exc}; using interpreted kernels", RuntimeWarning, stacklevel=2)
-                self.kernels = Kernels(self, "interpreted")
+                self.kernels = Kernels(self.layout, pieces, "interpreted")
         self.mode = "expanded" if self.kernels is None else self.kernels.mode
-        assemble(self, self.kernels)
+        self.assembled = assemble(self.layout, self.scheme, pieces, self.kernels)
         self._solvers = {(False, None): self._make_solver(warm=False)}
         self._continuing = False  # inside a horizon continuation (no nested one)
         self._samplers: dict = {}  # (key, M) -> (expression, mapped Function): see sampler()
+        self._stagewise = None
+        self._jac_interval_map = None
         self.build_time = time.perf_counter() - t0
 
     # ------------------------------------------------------------------------------------
-    # layout
+    # sizes and positions: read from the layout and the assembled NLP
     # ------------------------------------------------------------------------------------
-    def _sizes(self):
-        o = self.ocp
-        self.nx, self.nu = int(o.symbols("state").numel()), int(o.symbols("control").numel())
-        self.nv, self.nc = int(o.symbols("variable").numel()), int(o.symbols("parameter").numel())
-        self.nI = len(o.integrals)
-        self.periodic = o.is_periodic
-        cat = lambda kind: np.concatenate([o.declared(n).scale for n in o.names(kind)]) \
-            if o.names(kind) else np.zeros(0)  # noqa: E731
-        self.xs, self.us, self.vs = cat("state"), cat("control"), cat("variable")
-        # integrals that enter only the objective, linearly with constant coefficients, are summed over the
-        # intervals directly (the objective's Hessian stays block-diagonal and carries their curvature from
-        # the first iteration); every other integral gets an accumulator (no dense constraint rows)
-        self.lifted = [k for k, i in enumerate(o.integrals) if not self._inline(i)]
-        self.inline = [k for k in range(len(o.integrals)) if k not in self.lifted]
-        self.nA = len(self.lifted)
-        self.Is = np.array([o.integrals[k].scale for k in self.lifted])
-
-    def _inline(self, integral) -> bool:
-        o = self.ocp
-        if any(ca.depends_on(c.expr, integral.symbol) for c in o.constraints):
-            return False
-        J = o.objective
-        if not ca.depends_on(J, integral.symbol):
-            return False
-        coeff = ca.jacobian(J, integral.symbol)
-        others = [o.symbols("variable"), o.t, o._t0, o._tf, o.boundary_symbols("t0"), o.boundary_symbols("tf"),
-                  *[i.symbol for i in o.integrals]]
-        return not any(s.numel() and ca.depends_on(coeff, s) for s in others)
-
-    def _layout(self):
-        """Stage-wise index arrays: stage k = (x_k, v_k, a_k, X_k, U_k); then x_N (not periodic), a_N.
-
-        The statics have one copy per interval, linked by equality rows, so that every interval's rows
-        depend on its own stage only (the per-interval kernels and the stage-wise form need that)."""
-        N, d = self.N, self.scheme.degree
-        nx, nu, nv, nI = self.nx, self.nu, self.nv, self.nA
-        off = 0
-
-        def take(n):
-            nonlocal off
-            idx = np.arange(off, off + n)
-            off += n
-            return idx
-
-        xk, v, a, X, U = [], [], [], [], []
-        for _ in range(N):
-            xk.append(take(nx))
-            v.append(take(nv))
-            a.append(take(nI))
-            X.append(take(nx * d).reshape(d, nx).T)  # column j: the state at collocation point j
-            U.append(take(nu * d).reshape(d, nu).T)
-        xk.append(xk[0] if self.periodic else take(nx))
-        a.append(take(nI))
-        self.nw = off
-        self.idx = {"xk": np.stack(xk, axis=1), "v": np.stack(v, axis=1), "a": np.stack(a, axis=1),
-                    "X": np.concatenate(X, axis=1), "U": np.concatenate(U, axis=1)}
-
-    def _take(self, w, key):
-        idx = self.idx[key]
-        return ca.reshape(w[idx.ravel(order="F").tolist()], idx.shape[0], idx.shape[1]) if idx.size \
-            else ca.MX(idx.shape[0], idx.shape[1])
-
-    # ------------------------------------------------------------------------------------
-    # build
-    # ------------------------------------------------------------------------------------
-    def _substitutions(self):
-        o = self.ocp
-        return [o.t, o.symbols("state"), o.symbols("control"), o.symbols("variable"), o.symbols("parameter")]
-
-    def _point_symbols(self):
-        o = self.ocp
-        I = ca.vertcat(*[i.symbol for i in o.integrals]) if o.integrals else ca.SX(0, 1)
-        return [I, o.boundary_symbols("t0"), o.boundary_symbols("tf"), o._t0, o._tf]
-
-    def _boundary_vector(self, x, u):
-        """(states, controls) in the order of :meth:`OCP.boundary_symbols`."""
-        o = self.ocp
-        out, ox, ou = [], 0, 0
-        for nm in o.names("state"):
-            n = o.declared(nm).size
-            out.append(x[ox:ox + n])
-            ox += n
-        for nm in o.names("control"):
-            n = o.declared(nm).size
-            out.append(u[ou:ou + n])
-            ou += n
-        return ca.vertcat(*out) if out else ca.MX(0, 1)
+    N = property(lambda self: self.layout.N, doc="Intervals.")
+    grid_offset = property(lambda self: self.layout.grid_offset, doc="Grid shift, a fraction of one interval.")
+    periodic = property(lambda self: self.layout.periodic)
+    nx = property(lambda self: self.layout.nx, doc="State entries.")
+    nu = property(lambda self: self.layout.nu, doc="Control entries.")
+    nv = property(lambda self: self.layout.nv, doc="Static-variable entries.")
+    nc = property(lambda self: self.layout.nc, doc="Parameter entries.")
+    nI = property(lambda self: self.layout.nI, doc="Integrals.")
+    nA = property(lambda self: self.layout.nA, doc="Integrals with accumulators.")
+    xs = property(lambda self: self.layout.xs, doc="Scales of the stacked states.")
+    us = property(lambda self: self.layout.us, doc="Scales of the stacked controls.")
+    vs = property(lambda self: self.layout.vs, doc="Scales of the stacked static variables.")
+    Is = property(lambda self: self.layout.Is, doc="Scales of the lifted integrals.")
+    lifted = property(lambda self: list(self.layout.lifted), doc="Integrals with accumulators (indices).")
+    inline = property(lambda self: list(self.layout.inline), doc="Integrals summed into the objective (indices).")
+    nw = property(lambda self: self.layout.columns.nw, doc="Entries of the decision vector w.")
+    idx = property(lambda self: self.layout.columns.blocks(), doc="Column blocks of w by name (Columns).")
+    ng = property(lambda self: self.assembled.ng, doc="Rows of g.")
+    lbg = property(lambda self: self.assembled.lbg)
+    ubg = property(lambda self: self.assembled.ubg)
 
     def _make_solver(self, *, warm: bool | str, max_iter: int | None = None):
         """An Ipopt instance; ``warm``: False (cold), True (this NLP's own solution) or ``"regrid"``."""
-        return make_solver(self, warm=bool(warm), max_iter=max_iter,
+        return make_solver(self.assembled, self.options, warm=bool(warm), max_iter=max_iter,
                            warm_options=REGRID_START_OPTIONS if warm == "regrid" else WARM_START_OPTIONS)
 
     # ------------------------------------------------------------------------------------
@@ -367,8 +314,8 @@ class Collocation:
         return tk, tc
 
     def horizon(self, v_phys: np.ndarray, c: np.ndarray) -> float:
-        o = self.ocp
-        return float(ca.Function("T", [o.symbols("variable"), o.symbols("parameter")], [o.T])(v_phys, c))
+        """T (s) at static variables ``v_phys`` (physical) and parameters ``c``."""
+        return float(self.assembled.pieces.horizon(v_phys, c))
 
     def initial_guess(self, guess: dict | None = None, parameters: dict | None = None) -> np.ndarray:
         """Scaled decision vector from the declared guesses, overridden by ``guess`` (name -> value or
@@ -391,12 +338,11 @@ class Collocation:
         T = self.horizon(v, c)
         tk, tc = self.node_times(T)
         for kind, keys, sc in (("state", (("xk", tk), ("X", tc)), self.xs), ("control", (("U", tc),), self.us)):
-            off = 0
-            for nm in o.names(kind):
-                n = o.declared(nm).size
+            for nm, r in self.layout.names.offsets(kind).items():
+                n = r.stop - r.start
                 g = get(nm)
                 for key, times in keys:
-                    idx = self.idx[key][off:off + n]
+                    idx = self.idx[key][r]
                     if key == "xk" and self.periodic:
                         idx = idx[:, :self.N]  # x_N is x_0
                     tt = times[:idx.shape[1]]
@@ -404,8 +350,7 @@ class Collocation:
                         val = _callable_guess(nm, g, tt, n)
                     else:
                         val = np.broadcast_to(np.asarray(g, float).reshape(-1, 1) if np.ndim(g) else g, (n, tt.size))
-                    w[idx] = val / sc[off:off + n, None]
-                off += n
+                    w[idx] = val / sc[r, None]
         return self.consistent_integrals(w, c)
 
     def guess_with(self, sol: Solution, variables: dict | None = None, parameters: dict | None = None) -> np.ndarray:
@@ -414,11 +359,7 @@ class Collocation:
         w = self._guess_vector(sol, parameters)
         w = np.array(w, float)
         o = self.ocp
-        off = 0
-        rows = {}
-        for nm in o.names("variable"):
-            rows[nm] = slice(off, off + o.declared(nm).size)
-            off += o.declared(nm).size
+        rows = self.layout.names.offsets("variable")
         for nm, val in (variables or {}).items():
             if nm not in rows:
                 raise InputError(f"{nm!r} is not a static variable of {o.name!r}")
@@ -432,7 +373,7 @@ class Collocation:
         if not self.nA:
             return w
         w = np.array(w, float)
-        quad = np.asarray(self._values(w, np.asarray(c, float))[7])[self.lifted]
+        quad = self.assembled.values(w, np.asarray(c, float)).quad[self.lifted]
         acc = np.concatenate([np.zeros((self.nA, 1)), np.cumsum(quad, axis=1)], axis=1) / self.Is[:, None]
         w[self.idx["a"]] = acc
         return w
@@ -469,15 +410,14 @@ class Collocation:
 
     def jacobian_function(self) -> ca.Function:
         """(w, c) -> (g, ∂g/∂w): the constraint Jacobian Ipopt uses (kernels), or the solver's own."""
-        if self.kernels is not None:
-            return self._jac_g
+        if self.assembled.jac_g is not None:
+            return self.assembled.jac_g
         return self._solvers[(False, None)].get_function("nlp_jac_g")
 
     def _dynamics_rows(self) -> np.ndarray:
-        nd, nc_ = self._n_dyn_rows
-        stage = np.arange(nd + nc_)
-        rows = [k * self._stage_rows + stage for k in range(self.N)]
-        return np.concatenate(rows)
+        """Rows of the defects and continuity of every interval, interval by interval."""
+        R = self.layout.rows
+        return np.concatenate([R.rows("defects"), R.rows("continuity")]).ravel(order="F")
 
     # ------------------------------------------------------------------------------------
     # solve
@@ -562,7 +502,7 @@ class Collocation:
         name = self.ocp.free_time_name
         if name is None or name not in self.ocp.names("variable"):
             return failed
-        j = self.ocp.names("variable").index(name)
+        j = self.layout.names.offsets("variable")[name].start
         col = self.idx["v"][j, 0]
         lo, hi = lbw[col] * self.vs[j], ubw[col] * self.vs[j]
         if lo == hi:  # the horizon is fixed in this solve: nothing to continue in
@@ -581,11 +521,11 @@ class Collocation:
             if fixed.converged:
                 released = self.solve(parameters=parameters, guess=fixed, bounds=bnd, max_iter=max_iter)
                 trail.append({"T_fixed": None, "status": released.status})
-                released.stats["horizon_continuation"] = trail
+                released.add_stats(horizon_continuation=trail)
                 if released.converged:
                     return released
                 break
-        failed.stats["horizon_continuation"] = trail
+        failed.add_stats(horizon_continuation=trail)
         return failed
 
     def _solve_ipopt(self, kind, w0, lam0, c, lbw, ubw, max_iter) -> Solution:
@@ -624,24 +564,22 @@ class Collocation:
         limit = int(self.options["ipopt.max_iter"]) if max_iter is None else int(max_iter)
         if self.nv:
             v = self.idx["v"][:, 0]
-            entries = [nm for nm in self.ocp.names("variable") for _ in range(self.ocp.declared(nm).size)]
+            entries = self.layout.names.owners("variable")
             fixed = sorted({entries[i] for i in np.flatnonzero(lbw[v] == ubw[v])})
             if fixed:
                 sol = self.solve(parameters=parameters, guess=w0, bounds=bnd, max_iter=limit)
-                sol.stats["fatrop_skipped"] = f"fixed static variables ({', '.join(fixed)}) are solved by Ipopt"
+                sol.add_stats(fatrop_skipped=f"fixed static variables ({', '.join(fixed)}) are solved by Ipopt")
                 return sol
         first = self.stagewise().solve(w0, c, lbw, ubw, limit)
         if not first.converged:
             return first
         final = self.solve(parameters=parameters, warm=first, bounds=bnd, max_iter=max(limit - first.iterations, 1))
         if not final.converged:  # the fatrop point is no KKT point of this NLP to Ipopt's tolerance
-            first.status = f"fatrop: not verified by Ipopt ({final.status})"
-            first.converged = False
+            first.mark_failed(f"fatrop: not verified by Ipopt ({final.status})")
             return first
-        final.stats.update(solver="fatrop", verified_by="ipopt", fatrop_iterations=first.iterations,
-                           verify_iterations=final.iterations)
-        final.iterations += first.iterations
-        final.timings["solve_s"] = first.timings.get("solve_s", 0.0) + final.timings.get("solve_s", 0.0)
+        final.add_stats(solver="fatrop", verified_by="ipopt", fatrop_iterations=first.iterations,
+                        verify_iterations=final.iterations)
+        final.count_preceding(first)
         return final
 
     def sampler(self, key, expr, size: int) -> ca.Function:
@@ -655,7 +593,7 @@ class Collocation:
         hit = self._samplers.get(k)
         if hit is None or (key is None and hit[0] is not expr):
             syms = [o.t, o.symbols("state"), o.symbols("control"), o.symbols("variable"), o.symbols("parameter"),
-                    *self._point_symbols()]
+                    *point_symbols(o)]
             if len(self._samplers) > 256:
                 self._samplers.clear()
             hit = (expr, ca.Function("sample", syms, [ca.vec(expr)]).map(int(size)))
@@ -665,7 +603,7 @@ class Collocation:
     def stagewise(self):
         """The stage-wise form of this NLP for fatrop (:class:`flapopt.ocp.stagewise.StagewiseForm`),
         built on first use."""
-        if getattr(self, "_stagewise", None) is None:
+        if self._stagewise is None:
             from flapopt.ocp.stagewise import StagewiseForm  # built only when fatrop is asked for
 
             self._stagewise = StagewiseForm(self)
@@ -681,7 +619,7 @@ class Collocation:
         w = self.consistent_states(self._feasible_start(w, np.full(self.nw, -np.inf), np.full(self.nw, np.inf), c),
                                    c)
         g, _ = self.jacobian_function()(w, c)
-        f = float(np.asarray(self._values(w, c)[6]).ravel()[0])
+        f = self.assembled.values(w, c).f
         sol = {"x": w, "lam_x": np.zeros(self.nw), "lam_g": np.zeros(self.ng), "f": f, "g": np.asarray(g).ravel()}
         return Solution.from_nlp(self, sol, {"return_status": "Evaluated", "iter_count": 0}, c, lbw, ubw, 0.0)
 
@@ -740,13 +678,14 @@ class Collocation:
         if self.kernels is not None:
             JX, Jx = self.kernels.defect_jacobians(w, c)
         else:
-            if not hasattr(self, "_jac_interval_map"):
-                self._jac_interval_map = self._jac_interval.map(N)
+            pieces = self.assembled.pieces
+            if self._jac_interval_map is None:
+                self._jac_interval_map = pieces.interval_jacobian.map(N)
             Xs = w[self.idx["X"]]
             Us = w[self.idx["U"]] if self.nu else np.zeros((0, N * d))
             Vs = w[self.idx["v"]] if self.nv else np.zeros((0, N))
             zero_a = np.zeros((self.nA, N))
-            z = np.zeros((self.nz if self._path_needs_z else 0, N))
+            z = np.zeros((pieces.nz if pieces.path_needs_z else 0, N))
             jX, jx = self._jac_interval_map(w[self.idx["xk"][:, :N]], Xs, Us, Vs, np.tile(c[:, None], (1, N)), zero_a,
                                             zero_a, np.arange(N)[None, :] + self.grid_offset, float(N), z)
             m = nx * d
