@@ -53,7 +53,7 @@ def test_dry_run_json_counts_cases_and_stored_ones(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("body", "message"),
     [
-        ('problem = "x.py"\n[sweep\n', "malformed TOML"),
+        ('problem = "x.py"\n[sweep\n', "not valid TOML"),
         (SPEC.replace("a = {", "alpha = {"), "unknown parameter(s) 'alpha'"),
         (SPEC.replace("samples = 3", "samples = 0"), "sweep is empty or invalid"),
         (f'problem = "{PROBLEMS}"\n[sweep.parameters]\na = []\n', "sweep is empty"),

@@ -92,9 +92,9 @@ def test_bad_specs_raise_input_error(data, message):
 def test_malformed_toml_names_the_file(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('problem = "m:f"\n[sweep\n')
-    with pytest.raises(InputError, match="malformed TOML in .*bad.toml"):
+    with pytest.raises(InputError, match="bad.toml': not valid TOML"):
         load_spec(bad)
-    with pytest.raises(InputError, match="cannot read spec"):
+    with pytest.raises(InputError, match="missing.toml'.*file not found"):
         load_spec(tmp_path / "missing.toml")
 
 

@@ -22,8 +22,10 @@ case: the runner stops rather than record it.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
+import signal
 import threading
 import time
 
@@ -103,8 +105,8 @@ class LocalBackend:
                 break
         for _ in self._threads:
             self._tasks.put(None)
-        for sb in self._sandboxes:
-            sb.close()
+        for sb in self._sandboxes:  # also after Ctrl-C: no dispatch thread may start a new child now
+            sb.shutdown()
         for t in self._threads:
             t.join(timeout=5)
 
@@ -147,6 +149,32 @@ _QUIET_LOCAL_CLUSTER = {
     "distributed.admin.tick.interval": "1s",
     "distributed.scheduler.work-stealing": False,
 }
+
+
+@contextlib.contextmanager
+def _sigint_blocked_in_new_threads():
+    """Block SIGINT in this thread while the block starts threads: they, and the processes they
+    start, keep it blocked (a signal mask is inherited by threads and across fork and exec).
+
+    Dask's threads (the first of them starts when ``distributed`` is first imported) start the
+    LocalCluster's worker processes; with SIGINT blocked there, a Ctrl-C in the terminal (sent to
+    the whole process group) reaches only the coordinator, which closes the cluster, instead of
+    making every Dask worker print a traceback.  A SIGINT that arrives meanwhile is delivered when
+    the block ends.  (Best effort: if ``distributed`` was imported earlier by other code, its
+    threads do not block SIGINT.)
+    """
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    # Starting the tracker unblocks SIGINT in the starting thread (bpo-33613): start it first, here.
+    resource_tracker.ensure_running()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def run_chunk_in_sandbox(tasks: list, time_limit_s: float | None, build_time_limit_s: float,
@@ -217,7 +245,8 @@ class DaskBackend:
                  target_task_s: float = 0.5, stream: bool = True) -> None:
         import logging
 
-        from distributed import Client, LocalCluster, as_completed
+        with _sigint_blocked_in_new_threads():  # the first import of distributed starts its threads
+            from distributed import Client, LocalCluster, as_completed
 
         self._cluster = None
         if scheduler:
@@ -233,7 +262,7 @@ class DaskBackend:
             import dask
 
             n = max(1, int(local_workers or os.cpu_count() or 1))
-            with dask.config.set(_QUIET_LOCAL_CLUSTER):
+            with dask.config.set(_QUIET_LOCAL_CLUSTER), _sigint_blocked_in_new_threads():
                 self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                              dashboard_address=None, silence_logs=logging.CRITICAL)
             self._client = Client(self._cluster)

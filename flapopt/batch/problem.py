@@ -17,10 +17,14 @@ structure as ``factory(**fixed_settings)`` and returns an object with
 
 Optional attributes (see ``docs/batch.md``): ``parameter_info`` (name -> type and range rules,
 checked for every expanded case before any solve), ``validate(params)`` (raise to refuse a
-parameter set) and ``default_time_limit_s``.
+parameter set) and ``default_time_limit_s``.  The *factory* may carry ``fixed_info`` (setting
+name -> rule, the same rules): the ``[fixed]`` settings are checked against it before the
+factory is called, so a grid the problem cannot use is refused before it is built.
 
 A script reference names a Python file (relative to the spec file, else to the current
-directory) that defines a module-level ``build_problem(**fixed_settings)``.
+directory) that defines a module-level ``build_problem(**fixed_settings)``.  Importing it must
+only define things: a script that raises or calls ``sys.exit`` while being imported is a
+:class:`ProblemLoadError` (the batch fails, exit status 1), never a silent end of the batch.
 """
 
 from __future__ import annotations
@@ -34,9 +38,18 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from flapopt.errors import InputError
+from flapopt.batch.rules import check_value, describe_rule, fixed_rules
+from flapopt.errors import FlapoptRuntimeError, InputError
 
-__all__ = ["resolve_reference", "load_factory", "build_problem", "normalise_result", "REQUIRED_KEYS"]
+__all__ = ["resolve_reference", "load_factory", "build_problem", "check_fixed", "normalise_result", "REQUIRED_KEYS",
+           "ProblemLoadError"]
+
+
+class ProblemLoadError(FlapoptRuntimeError):
+    """The problem's code failed while being imported (an exception, ``sys.exit``), or its factory
+    called ``sys.exit``: the batch cannot run (exit status 1), whatever the spec says."""
+
+    kind = "problem failed to load"
 
 REQUIRED_KEYS = ("status", "success", "objective", "x", "iterations", "solve_time_s", "outputs")
 
@@ -80,6 +93,18 @@ def resolve_reference(ref: str, base_dir: str | Path | None = None) -> dict:
     return {"ref": ref, "key": f"module:{ref}", "module": module, "attr": attr, "path": None, "sys_path": sys_path}
 
 
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _import_failure(what: str, exc: BaseException) -> ProblemLoadError:
+    if isinstance(exc, SystemExit):
+        return ProblemLoadError(f"{what} called sys.exit({exc.code!r}) while being imported; a problem script "
+                                "must only define build_problem (put its own work under "
+                                "`if __name__ == \"__main__\":`)")
+    return ProblemLoadError(f"{what} raised {type(exc).__name__} while being imported: {_one_line(exc)}")
+
+
 def load_factory(resolved: dict):
     """Import the factory of a resolved reference (see :func:`resolve_reference`).
 
@@ -92,6 +117,15 @@ def load_factory(resolved: dict):
     -------
     callable
         The problem factory.
+
+    Raises
+    ------
+    ProblemLoadError
+        If importing the script or module raises or calls ``sys.exit``.
+    flapopt.errors.InputError
+        If a module reference names a module that does not exist.
+    AttributeError
+        If the factory is missing.
     """
     for entry in resolved.get("sys_path", []):
         if entry not in sys.path and os.path.isdir(entry):
@@ -108,19 +142,60 @@ def load_factory(resolved: dict):
             sys.modules[name] = module
             try:
                 spec.loader.exec_module(module)
-            except BaseException:
+            except BaseException as exc:
                 del sys.modules[name]
-                raise
+                if isinstance(exc, KeyboardInterrupt):
+                    raise
+                raise _import_failure(f"problem script {path!r}", exc) from exc
     else:
-        module = importlib.import_module(resolved["module"])
+        target = resolved["module"]
+        try:
+            module = importlib.import_module(target)
+        except KeyboardInterrupt:
+            raise
+        except ModuleNotFoundError as exc:
+            missing = exc.name or ""
+            if target == missing or target.startswith(missing + "."):  # the reference itself, not an import in it
+                raise InputError(f"problem {resolved['ref']!r}: no module named {missing!r} "
+                                 "(give package.module:factory of an importable module, or a .py script)") from exc
+            raise _import_failure(f"problem module {target!r}", exc) from exc
+        except BaseException as exc:
+            raise _import_failure(f"problem module {target!r}", exc) from exc
     factory = getattr(module, resolved["attr"], None)
     if not callable(factory):
         raise AttributeError(f"problem {resolved['ref']!r} does not define a callable {resolved['attr']!r}")
     return factory
 
 
+def check_fixed(factory, fixed: dict, ref: str = "problem") -> None:
+    """Check the ``[fixed]`` settings against the factory's ``fixed_info`` rules, if it declares them.
+
+    With ``fixed_info``, every setting must be one it names and satisfy its rule (see
+    :func:`flapopt.batch.rules.parameter_rules`); without it, the factory alone decides.
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        Naming the ``[fixed]`` setting, its value and what is allowed.
+    """
+    rules = fixed_rules(getattr(factory, "fixed_info", None), problem=ref)
+    if rules is None:
+        return
+    unknown = sorted(set(fixed) - set(rules))
+    if unknown:
+        raise InputError(f"unknown [fixed] setting(s) {', '.join(map(repr, unknown))} for problem {ref!r}; "
+                         f"known: {', '.join(sorted(rules)) or '(none)'}")
+    for name, value in fixed.items():
+        if not check_value(value, rules[name]):
+            raise InputError(f"[fixed] {name} = {value!r} is not allowed for problem {ref!r}: it must be "
+                             f"{describe_rule(rules[name])}")
+
+
 def build_problem(resolved: dict, fixed: dict):
     """Build a problem object and check that it follows the protocol.
+
+    The ``[fixed]`` settings are checked against the factory's ``fixed_info`` first
+    (:func:`check_fixed`), so a refused setting never reaches the factory.
 
     Parameters
     ----------
@@ -133,8 +208,20 @@ def build_problem(resolved: dict, fixed: dict):
     -------
     object
         The problem, with ``parameters`` and ``solve``.
+
+    Raises
+    ------
+    ProblemLoadError
+        If the problem's code fails to import, or the factory calls ``sys.exit``.
+    flapopt.errors.InputError
+        If a ``[fixed]`` setting is refused by ``fixed_info``.
     """
-    problem = load_factory(resolved)(**fixed)
+    factory = load_factory(resolved)
+    check_fixed(factory, fixed, resolved["ref"])
+    try:
+        problem = factory(**fixed)
+    except SystemExit as exc:  # would end the batch (or the worker) without a word
+        raise ProblemLoadError(f"the factory of problem {resolved['ref']!r} called sys.exit({exc.code!r})") from exc
     if not isinstance(getattr(problem, "parameters", None), dict) or not callable(getattr(problem, "solve", None)):
         raise TypeError(f"problem {resolved['ref']!r} must return an object with a dict `parameters` and `solve()`")
     return problem

@@ -14,19 +14,26 @@ to ``retries`` times (then records ``status="crashed"``), and records timeouts
 Every case has a finite wall-clock limit.  A store that is removed, replaced or full
 stops the run with a :class:`~flapopt.batch.store.StoreError`; a failure of the
 coordinator's own machinery with a :class:`BatchFault`; neither is recorded as a result.
+Ctrl-C, SIGTERM and SIGHUP stop it with a :class:`BatchInterrupted` once the leases are
+released, the workers killed and the store closed (:mod:`flapopt.batch.stopping`); a problem
+whose code fails to import stops it before anything runs with a
+:class:`~flapopt.batch.problem.ProblemLoadError`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import itertools
 import math
+import signal
 import statistics
 import sys
 import time
 from collections import Counter, deque
 from pathlib import Path
 
-from flapopt.batch.problem import build_problem, resolve_reference
+from flapopt.batch.problem import ProblemLoadError, build_problem, resolve_reference
 from flapopt.batch.spec import (
     BatchSpec,
     canonical_json,
@@ -35,12 +42,15 @@ from flapopt.batch.spec import (
     describe_rule,
     load_spec,
     parameter_rules,
+    time_limit,
 )
+from flapopt.batch.stopping import StopSignals
 from flapopt.batch.store import LeaseKeeper, ResultsStore, StoreError, check_store_path, runner_id
 from flapopt.errors import InputError
+from flapopt.interrupts import Interrupted, signal_name
 
-__all__ = ["BatchSummary", "BatchFault", "Prepared", "plan", "prepare", "run_batch", "check_problem", "check_cases",
-           "format_summary", "DEFAULT_TIME_LIMIT_S"]
+__all__ = ["BatchSummary", "BatchFault", "BatchInterrupted", "Prepared", "plan", "prepare", "run_batch",
+           "check_problem", "check_cases", "format_summary", "DEFAULT_TIME_LIMIT_S"]
 
 #: Per-solve wall-clock limit when neither the command line, the spec's ``[run]`` nor the
 #: problem (``default_time_limit_s``) sets one: far above any solve of this library, so
@@ -50,6 +60,32 @@ DEFAULT_TIME_LIMIT_S = 3600.0
 
 class BatchFault(RuntimeError):
     """The coordinator's own machinery failed on a case (not the case): the run stops."""
+
+
+class BatchInterrupted(Interrupted):
+    """A batch stopped by Ctrl-C, SIGTERM or SIGHUP, after its clean-up.
+
+    Attributes
+    ----------
+    signum : int
+        The signal (exit status 128 + ``signum``, see :func:`flapopt.interrupts.exit_status`).
+    kept : int or None
+        Finished results of this spec's cases in the store (None: interrupted before the
+        store was opened, so it is unchanged).
+    total : int or None
+        Cases in the spec.
+    """
+
+    def __init__(self, signum: int, *, kept: int | None = None, total: int | None = None) -> None:
+        super().__init__(signum)
+        self.kept, self.total = kept, total
+
+    def __str__(self) -> str:
+        name = signal_name(self.signum)
+        if self.kept is None:
+            return f"interrupted ({name}) before any case ran; the store was not changed; rerun to resume"
+        of = f" (of {self.total} cases)" if self.total is not None else ""
+        return f"interrupted ({name}); {self.kept} finished results kept{of}; rerun to resume"
 
 
 @dataclasses.dataclass
@@ -151,7 +187,7 @@ def _one_line(text) -> str:
 def _build(spec: BatchSpec, resolved: dict):
     try:
         problem = build_problem(resolved, spec.fixed)
-    except InputError:
+    except (InputError, ProblemLoadError):  # bad [fixed] setting / broken problem code: already one clear line
         raise
     except Exception as exc:  # noqa: BLE001 - anything the factory raises is bad input here
         raise InputError(f"cannot build problem {spec.problem!r} with [fixed] {spec.fixed}: "
@@ -255,13 +291,13 @@ def check_cases(spec: BatchSpec, problem) -> int:
 
 def _check_options(time_limit_s, retries, max_cases, lease_s) -> None:
     if time_limit_s is not None:
-        check_seconds("--time-limit-s", time_limit_s)
+        time_limit("--time-limit-s", time_limit_s)
     if retries is not None and (isinstance(retries, bool) or not isinstance(retries, int) or retries < 0):
         raise InputError(f"--retries must be an integer >= 0, got {retries!r}")
     if max_cases is not None and (isinstance(max_cases, bool) or not isinstance(max_cases, int) or max_cases < 1):
         raise InputError(f"--max-cases must be an integer >= 1, got {max_cases!r}")
     if lease_s is not None:
-        check_seconds("lease_s", lease_s, minimum=1.0)
+        check_seconds("lease_s", lease_s, minimum=1.0, limit="MIN_LEASE_S")
 
 
 def prepare(spec: BatchSpec, *, validate: bool = True, time_limit_s: float | None = None,
@@ -303,7 +339,7 @@ def prepare(spec: BatchSpec, *, validate: bool = True, time_limit_s: float | Non
         check_cases(spec, problem)
         declared = getattr(problem, "default_time_limit_s", None)
         if declared is not None:
-            problem_limit = check_seconds(f"problem {spec.problem!r}: default_time_limit_s", declared)
+            problem_limit = time_limit(f"problem {spec.problem!r}: default_time_limit_s", declared)
     for value, source in ((time_limit_s, "--time-limit-s"), (spec.run.time_limit_s, "[run] time_limit_s"),
                           (problem_limit, "problem default_time_limit_s"), (DEFAULT_TIME_LIMIT_S, "flapopt default")):
         if value is not None:
@@ -335,23 +371,27 @@ def plan(spec: BatchSpec, store: str | Path | None = None, **options) -> dict:
         "first_cases"}``.
     """
     prep = prepare(spec, **options)
-    cases = spec.cases()
-    done = leased = 0
+    size = spec.size()  # arithmetic on the spec: a dry run never expands more than it must
+    n_cases, done, leased = size["cases"], 0, 0
     if store is not None:
         check_store_path(store)
         if Path(store).is_file():
             with ResultsStore(store, readonly=True) as db:
                 stored = db.done()
                 live = {lease["case"] for lease in db.leases() if lease["live"]}
-            done = sum(c.hash in stored for c in cases)
-            leased = sum(c.hash in live and c.hash not in stored for c in cases)
+            n_cases = 0  # the hashes are needed anyway: count the cases exactly while comparing
+            for c in spec.iter_cases():
+                n_cases += 1
+                done += c.hash in stored
+                leased += c.hash in live and c.hash not in stored
+    first = itertools.islice(spec.iter_cases(), 5)
     return {
-        "cases": len(cases), "points": len(spec.points()), "starts": spec.starts,
+        "cases": n_cases, "points": size["points"], "starts": spec.starts,
         "parameters": spec.swept_parameters(), "problem": spec.problem, "name": spec.name,
-        "done": done, "pending": len(cases) - done, "leased": leased,
+        "done": done, "pending": n_cases - done, "leased": leased,
         "time_limit_s": prep.time_limit_s, "time_limit_source": prep.time_limit_source, "lease_s": prep.lease_s,
         "retries": prep.retries,
-        "first_cases": [{"case": c.hash, "params": c.params, "start": c.start, "seed": c.seed} for c in cases[:5]],
+        "first_cases": [{"case": c.hash, "params": c.params, "start": c.start, "seed": c.seed} for c in first],
     }
 
 
@@ -421,8 +461,29 @@ def run_batch(spec: BatchSpec | str | Path, store: str | Path, *, backend=None, 
         stored before stay stored, unless the file itself is gone).
     BatchFault
         If the coordinator's dispatch fails.
+    flapopt.batch.problem.ProblemLoadError
+        If the problem's code fails to import (validate=True), before anything is written.
+    BatchInterrupted
+        On Ctrl-C, SIGTERM or SIGHUP (in the main thread), after the leases are released, the
+        workers killed and the store closed; it counts the finished results kept.
     """
     t_start = time.perf_counter()
+    stops = StopSignals()
+    with stops.installed():
+        try:
+            summary = _run(spec, store, stops, backend=backend, workers=workers, dask_local=dask_local,
+                           scheduler=scheduler, time_limit_s=time_limit_s, retries=retries, progress=progress,
+                           validate=validate, max_cases=max_cases, lease_s=lease_s)
+        except BatchInterrupted:
+            raise
+        except KeyboardInterrupt as exc:  # before the store was opened: it is unchanged
+            raise BatchInterrupted(getattr(exc, "signum", signal.SIGINT)) from None
+    summary.wall_time_s = time.perf_counter() - t_start
+    return summary
+
+
+def _run(spec, store, stops: StopSignals, *, backend, workers, dask_local, scheduler, time_limit_s, retries,
+         progress, validate, max_cases, lease_s) -> BatchSummary:
     if not isinstance(spec, BatchSpec):
         spec = load_spec(spec)
     backend_options = {"workers": workers, "dask_local": dask_local, "scheduler": scheduler} if backend is None else {}
@@ -447,14 +508,18 @@ def run_batch(spec: BatchSpec | str | Path, store: str | Path, *, backend=None, 
                 backend = make_backend(workers=workers, dask_local=dask_local, scheduler=scheduler,
                                        time_limit_s=prep.time_limit_s, build_time_limit_s=spec.run.build_time_limit_s)
             if db is None:
-                db = ResultsStore(store)
+                with stops.held():
+                    db = ResultsStore(store)
             summary.backend = backend.describe()
             summary.runner = runner_id()
-            _drive(spec, prep, db, backend, pending, summary, progress, max_cases)
+            _drive(spec, prep, db, backend, pending, summary, progress, max_cases, stops)
         if db is not None:
             db.verify()
     except StoreError as exc:
         raise StoreError(_store_failure(exc, summary), exc.kind) from exc
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP: _drive has released the leases
+        raise BatchInterrupted(getattr(exc, "signum", signal.SIGINT), kept=_kept(db, cases, summary),
+                               total=len(cases)) from None
     finally:
         try:
             if own and backend is not None:
@@ -462,8 +527,18 @@ def run_batch(spec: BatchSpec | str | Path, store: str | Path, *, backend=None, 
         finally:
             if db is not None:
                 db.close()
-    summary.wall_time_s = time.perf_counter() - t_start
     return summary
+
+
+def _kept(db: ResultsStore | None, cases: list, summary: BatchSummary) -> int | None:
+    """Finished results of these cases in the store, counted there (the run's own tally may lag a commit)."""
+    if db is None:
+        return None
+    try:
+        stored = db.done()
+    except StoreError:
+        return summary.skipped + summary.ran
+    return sum(c.hash in stored for c in cases)
 
 
 def _store_failure(exc: StoreError, summary: BatchSummary) -> str:
@@ -477,7 +552,7 @@ def _store_failure(exc: StoreError, summary: BatchSummary) -> str:
 
 
 def _drive(spec, prep: Prepared, db: ResultsStore, backend, cases: list, summary: BatchSummary, progress: bool,
-           max_cases: int | None) -> None:
+           max_cases: int | None, stops: StopSignals | None = None) -> None:
     from tqdm import tqdm
 
     owner, lease_s = summary.runner, prep.lease_s
@@ -490,6 +565,7 @@ def _drive(spec, prep: Prepared, db: ResultsStore, backend, cases: list, summary
     attempts: Counter = Counter()
     statuses: Counter = Counter()
     solve_times, overheads, objectives = [], [], []
+    hold = stops.held if stops is not None else contextlib.nullcontext
     bar = tqdm(total=summary.total, initial=summary.skipped, disable=not progress, file=sys.stderr,
                unit="case", dynamic_ncols=True, desc=spec.name or "batch")
 
@@ -500,7 +576,8 @@ def _drive(spec, prep: Prepared, db: ResultsStore, backend, cases: list, summary
             window = [c.hash for c in held]
             while todo and len(window) < len(held) + max(64, 4 * want):
                 window.append(todo.popleft().hash)
-            claim = db.claim(window, want, owner, lease_s)
+            with hold():  # a claim is one transaction: a signal waits for its end
+                claim = db.claim(window, want, owner, lease_s)
             held[:] = [by_hash[h] for h in claim.held]
             todo.extendleft(by_hash[h] for h in reversed(claim.unexamined))
             reserve.extend(by_hash[h] for h in claim.claimed)
@@ -547,7 +624,9 @@ def _drive(spec, prep: Prepared, db: ResultsStore, backend, cases: list, summary
                 continue
             row = _row(spec, case, outcome, attempts[key])
             bar.update(1)
-            if not db.insert(row, owner=owner):
+            with hold():  # a result in hand is stored before a signal stops the run
+                inserted = db.insert(row, owner=owner)
+            if not inserted:
                 summary.duplicates += 1
                 continue
             summary.ran += 1
@@ -566,7 +645,8 @@ def _drive(spec, prep: Prepared, db: ResultsStore, backend, cases: list, summary
     finally:
         keeper.stop()
         try:  # unfinished claims become claimable at once (best effort: the store may be gone)
-            db.release(owner)
+            with hold():
+                db.release(owner)
         except StoreError:
             pass
         bar.close()

@@ -17,6 +17,16 @@ database.  A running batch checks before every commit that the path still names 
 it opened (device and inode), so a store that is removed or replaced during a run stops
 the run loudly (:class:`StoreError`) instead of writing into a deleted file.
 
+Every open checks the store first (:mod:`flapopt.batch.integrity`: the header and file size,
+the ``-wal`` against its index, ``PRAGMA quick_check`` and the store's own invariants, such
+as its row count kept in ``meta``): a damaged store is never written to, and the error says
+what is damaged and how many results can still be read (``flapopt results --salvage``).  A
+store another process keeps locked longer than :data:`BUSY_ENV` seconds (default 30) is
+reported with the holder's pid and command line, as :class:`StoreError` ``kind="locked"``.
+The schema, the error and the runner ids, shared with the integrity check and
+:mod:`flapopt.batch.salvage`, are defined in :mod:`flapopt.batch.schema` and importable
+from here too.
+
 Columns of ``results``: ``case_hash``, ``problem``, ``inputs`` (JSON of problem, fixed
 settings, params, start, seed, max_iter), ``params`` (JSON), ``start``, ``seed``,
 ``status``, ``success``, ``objective``, ``x`` (JSON list), ``outputs`` (JSON),
@@ -31,64 +41,47 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import datetime as _dt
 import json
 import os
-import socket
 import sqlite3
 import threading
 import time
-import urllib.parse
-import uuid
 from pathlib import Path
 
+from flapopt.batch import integrity
+from flapopt.batch.integrity import check_store_path
+from flapopt.batch.integrity import connect_readonly as _connect_readonly
+from flapopt.batch.schema import (
+    _COLUMNS,  # noqa: F401 - importable from here, as before the split
+    _JSON_COLUMNS,
+    _NAMES,
+    APPLICATION_ID,
+    BUSY_ENV,
+    MAX_PAGES_ENV,
+    SCHEMA_VERSION,
+    StoreError,
+    _now_iso,
+    _one_line,
+    busy_timeout,
+    count_rows,
+    create,
+    initialise,
+    limit_pages,
+    owner_is_dead,
+    runner_id,
+    write_error,
+)
 from flapopt.errors import InputError
 
 __all__ = ["ResultsStore", "StoreError", "LeaseKeeper", "Claim", "load_results", "flatten_row", "runner_id",
-           "owner_is_dead", "check_store_path", "ROW_FIELDS", "APPLICATION_ID", "SCHEMA_VERSION", "MAX_PAGES_ENV"]
-
-#: ``PRAGMA application_id`` of a flapopt store (the bytes "FLAP").
-APPLICATION_ID = 0x464C4150
-#: ``PRAGMA user_version``: 1 = results + meta (no application id), 2 = + leases, runner.
-SCHEMA_VERSION = 2
-#: Fault-injection hook: limit the store to this many database pages (``PRAGMA
-#: max_page_count``), which makes SQLite report "database or disk is full" portably.
-MAX_PAGES_ENV = "FLAPOPT_STORE_MAX_PAGES"
-
-_COLUMNS = [
-    ("case_hash", "TEXT PRIMARY KEY"), ("problem", "TEXT"), ("inputs", "TEXT NOT NULL"),
-    ("params", "TEXT NOT NULL"), ("start", "INTEGER"), ("seed", "INTEGER"), ("status", "TEXT NOT NULL"),
-    ("success", "INTEGER NOT NULL"), ("objective", "REAL"), ("x", "TEXT"), ("outputs", "TEXT"),
-    ("iterations", "INTEGER"), ("solve_time_s", "REAL"), ("call_time_s", "REAL"), ("build_time_s", "REAL"),
-    ("wall_time_s", "REAL"), ("attempts", "INTEGER"), ("error", "TEXT"), ("worker", "TEXT"),
-    ("flapopt_version", "TEXT"), ("casadi_version", "TEXT"), ("created_at", "TEXT"), ("batch", "TEXT"),
-    ("runner", "TEXT"),
-]
-_NAMES = [c for c, _ in _COLUMNS]
-_JSON_COLUMNS = {"inputs", "params", "x", "outputs"}
-_LEASES = ("CREATE TABLE IF NOT EXISTS leases (case_hash TEXT PRIMARY KEY, owner TEXT NOT NULL, "
-           "expires REAL NOT NULL, claimed_at REAL NOT NULL)")
-_SQLITE_MAGIC = b"SQLite format 3\x00"
+           "owner_is_dead", "check_store_path", "busy_timeout", "ROW_FIELDS", "APPLICATION_ID", "SCHEMA_VERSION",
+           "MAX_PAGES_ENV", "BUSY_ENV"]
 
 #: Keys of a row dict returned by :meth:`ResultsStore.rows` (``x`` only with ``with_x``).
 ROW_FIELDS = ["case", "status", "success", "objective", "iterations", "start", "seed", "params", "outputs",
               "problem", "fixed", "max_iter", "solve_time_s", "call_time_s", "build_time_s", "wall_time_s",
               "attempts", "error", "worker", "flapopt_version", "casadi_version", "created_at", "batch", "runner",
               "x"]
-
-
-class StoreError(RuntimeError):
-    """The results store failed during a run: removed, replaced, full or unwritable.
-
-    Attributes
-    ----------
-    kind : str
-        ``"removed"``, ``"replaced"``, ``"full"`` or ``"io"``.
-    """
-
-    def __init__(self, message: str, kind: str = "io") -> None:
-        super().__init__(message)
-        self.kind = kind
 
 
 @dataclasses.dataclass
@@ -116,87 +109,13 @@ class Claim:
     taken_over: int = 0
 
 
-# -- runner identity -------------------------------------------------------------------------
-def _boot_id() -> str:
-    try:
-        return Path("/proc/sys/kernel/random/boot_id").read_text().strip()[:8]
-    except OSError:
-        return "-"
-
-
-def runner_id() -> str:
-    """Return a new lease-owner id for this process: ``host|boot|pid|token``."""
-    return f"{socket.gethostname()}|{_boot_id()}|{os.getpid()}|{uuid.uuid4().hex[:8]}"
-
-
-def owner_is_dead(owner: str) -> bool:
-    """Return True if ``owner`` is a runner of this host (same boot) whose process has exited.
-
-    Runners of other hosts cannot be checked; their leases end when they expire.  A live
-    process that reuses the pid only delays the take-over until the lease expires.
-    """
-    try:
-        host, boot, pid_text, _ = owner.split("|")
-        pid = int(pid_text)
-    except ValueError:
-        return False
-    if host != socket.gethostname() or boot != _boot_id() or pid == os.getpid():
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    except PermissionError:
-        return False
-    try:  # a killed runner that its parent has not reaped yet is a zombie, not alive
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return False
-    return state in ("Z", "X")
-
-
 # -- opening and identifying -------------------------------------------------------------------
-def _one_line(text) -> str:
-    return " ".join(str(text).split())
-
-
-def check_store_path(path: str | Path) -> None:
-    """Refuse a path that cannot be a store file (a folder, under a file, not SQLite), creating nothing.
-
-    Raises
-    ------
-    flapopt.errors.InputError
-        Naming the path and what is wrong with it.
-    """
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"results store {str(path)!r} is a directory; give a file such as "
-                         f"{str(path / 'results.sqlite')!r}")
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise InputError(f"results store {str(path)!r}: {str(parent)!r} is a file, not a folder")
-            break
-    if path.exists() and not path.is_file():
-        raise InputError(f"results store {str(path)!r} is not a regular file")
-    if path.is_file() and path.stat().st_size > 0:
-        try:
-            with open(path, "rb") as fh:
-                head = fh.read(len(_SQLITE_MAGIC))
-        except OSError as exc:
-            raise InputError(f"cannot read results store {str(path)!r}: {exc.strerror or exc}") from exc
-        if head != _SQLITE_MAGIC:
-            raise InputError(f"{str(path)!r} is not a flapopt results store: it is not an SQLite database")
-
-
-def _wal_mode(path: Path) -> bool:
-    """True if the database header says WAL (file format read/write versions 2)."""
+def _identity_of(path: Path) -> tuple[int, int] | None:
     try:
-        with open(path, "rb") as fh:
-            head = fh.read(20)
+        st = os.stat(path)
     except OSError:
-        return False
-    return len(head) == 20 and head[18] == 2 and head[19] == 2
+        return None
+    return (st.st_dev, st.st_ino)
 
 
 def _identify(db: sqlite3.Connection, path: Path) -> str:
@@ -215,8 +134,10 @@ def _identify(db: sqlite3.Connection, path: Path) -> str:
     except sqlite3.DatabaseError as exc:
         if own and db.in_transaction:
             db.execute("ROLLBACK")
-        if getattr(exc, "sqlite_errorname", "") in ("SQLITE_NOTADB", "SQLITE_CORRUPT"):
-            raise InputError(f"{str(path)!r} is not a flapopt results store: {_one_line(exc)}") from exc
+        if integrity.is_busy(exc):
+            raise integrity.locked_error(path, "opening it") from exc
+        if integrity.is_corrupt(exc):  # damaged after the open's integrity check (it ran on another connection)
+            raise integrity.damaged_error(path, f"SQLite cannot read it ({_one_line(exc)})", scan=False) from exc
         # cannot open, read-only folder, locked, I/O error: a problem of the path, not the file's kind
         raise InputError(f"cannot open results store {str(path)!r}: {_one_line(exc)}") from exc
     if app == APPLICATION_ID:
@@ -233,37 +154,10 @@ def _identify(db: sqlite3.Connection, path: Path) -> str:
                      f"its own stores (application id {APPLICATION_ID:#x})")
 
 
-def _connect_readonly(path: Path) -> sqlite3.Connection:
-    uri = "file:" + urllib.parse.quote(str(path.resolve()))
-    try:
-        db = sqlite3.connect(uri + "?mode=ro", uri=True, timeout=30)
-        db.execute("PRAGMA schema_version").fetchone()
-        return db
-    except sqlite3.OperationalError as exc:
-        first = exc
-    # A WAL database can only be opened read-only if SQLite can create (or find) its -shm
-    # file; in a read-only folder it cannot.  Without pending WAL content the main file
-    # holds everything and can be read as immutable; with it, say what is wrong.
-    wal = Path(f"{path}-wal")
-    if not _wal_mode(path):
-        raise InputError(f"cannot read results store {str(path)!r}: {_one_line(first)}") from first
-    if wal.is_file() and wal.stat().st_size > 0:
-        raise InputError(f"cannot read results store {str(path)!r}: it is in WAL mode with commits still in "
-                         f"{wal.name!r} ({wal.stat().st_size} bytes) and SQLite cannot create its shared-memory "
-                         f"file there (read-only folder or media?); copy the store together with its -wal file "
-                         f"to writable storage") from first
-    try:
-        db = sqlite3.connect(uri + "?immutable=1", uri=True, timeout=30)
-        db.execute("PRAGMA schema_version").fetchone()
-        return db
-    except sqlite3.OperationalError as exc:
-        raise InputError(f"cannot read results store {str(path)!r}: {_one_line(first)}") from exc
-
-
-def _wal(db: sqlite3.Connection, wait_s: float = 30.0) -> None:
+def _wal(db: sqlite3.Connection, wait_s: float | None = None) -> None:
     """Switch to WAL mode, retrying: the switch returns SQLITE_BUSY at once (without the
     busy timeout) while another runner is opening or creating the same store."""
-    deadline = time.monotonic() + wait_s
+    deadline = time.monotonic() + (busy_timeout() if wait_s is None else wait_s)
     delay = 0.01
     while db.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
         try:
@@ -295,15 +189,23 @@ class ResultsStore:
         If the path is a directory or lies under a file, a read-only store does not
         exist, or the file is not a flapopt results store (an unrelated SQLite database
         is never written into).
+    StoreError
+        ``kind="damaged"`` if the store fails its integrity check (it is then not written
+        to; the message says what is damaged and how many results can still be read),
+        ``kind="locked"`` if another process holds it locked for longer than
+        :func:`busy_timeout`.
     """
 
     def __init__(self, path: str | Path, *, readonly: bool = False, max_pages: int | None = None) -> None:
         self.path = Path(path).absolute()
         self.readonly = readonly
+        self._db = None
         check_store_path(self.path)
+        if readonly and not self.path.is_file():
+            raise InputError(f"results store {str(path)!r} does not exist")
+        if self.path.is_file():
+            integrity.check(self.path)  # before anything writes: a damaged store is never resumed into
         if readonly:
-            if not self.path.is_file():
-                raise InputError(f"results store {str(path)!r} does not exist")
             self._db = _connect_readonly(self.path)
             try:
                 self.kind = _identify(self._db, self.path)
@@ -316,15 +218,12 @@ class ResultsStore:
             self._db = self._open_writable(max_pages)
         st = os.stat(self.path)
         self._identity = (st.st_dev, st.st_ino)
+        integrity.register(self._identity, +1)
 
     def _open_writable(self, max_pages: int | None) -> sqlite3.Connection:
+        create(self.path)  # (and its folder), unless it exists
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"cannot create the folder of results store {str(self.path)!r}: "
-                             f"{exc.strerror or exc}") from exc
-        try:
-            db = sqlite3.connect(self.path, timeout=30, isolation_level=None)
+            db = sqlite3.connect(self.path, timeout=busy_timeout(), isolation_level=None)
         except sqlite3.Error as exc:
             raise InputError(f"cannot open results store {str(self.path)!r}: {_one_line(exc)}") from exc
         try:
@@ -335,47 +234,53 @@ class ResultsStore:
             try:
                 self.kind = _identify(db, self.path)
                 if self.kind in ("empty", "v1"):
-                    self._initialise(db, self.kind)
+                    initialise(db, self.kind)
                     self.kind = "store"
+                elif not db.execute("SELECT 1 FROM meta WHERE key = 'results_count'").fetchone():
+                    count_rows(db)  # a schema-2 store from before the store counted its rows
                 db.execute("COMMIT")
             except BaseException:
-                db.execute("ROLLBACK")
+                if db.in_transaction:
+                    db.execute("ROLLBACK")
                 raise
         except sqlite3.Error as exc:
+            locked = integrity.locked_error(self.path, "opening it for writing", db) if integrity.is_busy(exc) else None
             db.close()
+            if locked is not None:
+                raise locked from exc
+            if integrity.is_corrupt(exc):
+                raise integrity.damaged_error(self.path, f"SQLite cannot read it ({_one_line(exc)})") from exc
             raise InputError(f"cannot open results store {str(self.path)!r}: {_one_line(exc)}") from exc
         except BaseException:
             db.close()
             raise
-        limit = max_pages if max_pages is not None else os.environ.get(MAX_PAGES_ENV) or None
-        if limit is not None:
-            try:
-                db.execute(f"PRAGMA max_page_count = {int(limit)}")
-            except ValueError:
-                db.close()
-                raise InputError(f"{MAX_PAGES_ENV} must be an integer number of pages, got {limit!r}") from None
+        try:
+            limit_pages(db, max_pages)
+        except InputError:
+            db.close()
+            raise
         return db
 
-    @staticmethod
-    def _initialise(db: sqlite3.Connection, kind: str) -> None:
-        if kind == "empty":
-            db.execute(f"CREATE TABLE results ({', '.join(f'{n} {t}' for n, t in _COLUMNS)})")
-            db.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT)")
-            db.execute("INSERT INTO meta VALUES ('created_at', ?)", (_now_iso(),))
-        else:  # schema 1 -> 2: add the runner column and the leases
-            if "runner" not in {r[1] for r in db.execute("PRAGMA table_info(results)")}:
-                db.execute("ALTER TABLE results ADD COLUMN runner TEXT")
-            # schema-1 runners recorded their own dispatch faults (e.g. an infinite time
-            # limit) as 'crashed' cases; they are not results, so a rerun must solve them
-            db.execute("DELETE FROM results WHERE status = 'crashed' AND error LIKE 'dispatch failed:%'")
-        db.execute(_LEASES)
-        db.execute("INSERT OR REPLACE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
-        db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
-        db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
-
     def close(self) -> None:
-        """Close the connection."""
-        self._db.close()
+        """Close the connection, without harming a file that now sits at the store's path.
+
+        SQLite does not checkpoint a database whose path names another file by the time it
+        closes (it was moved or replaced), so its last commits would stay in the ``-wal``
+        file, which SQLite finds *by name*: the next reader of the file now at the path
+        would replay them into it.  So when the path no longer names the file this store
+        opened, its commits are checkpointed into its own file first and its ``-wal`` is
+        truncated (through the open descriptors, never by path).
+        """
+        if self._db is None:
+            return
+        try:
+            if not self.readonly and _identity_of(self.path) != self._identity:
+                with contextlib.suppress(sqlite3.Error):
+                    self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchall()
+        finally:
+            self._db.close()
+            self._db = None
+            integrity.register(self._identity, -1)
 
     def __enter__(self) -> ResultsStore:
         return self
@@ -426,19 +331,35 @@ class ResultsStore:
                     self._db.execute("ROLLBACK")
                 raise
         except sqlite3.Error as exc:
-            full = getattr(exc, "sqlite_errorname", "") == "SQLITE_FULL"
-            what = "is full" if full else "cannot be written"
-            raise StoreError(f"results store {str(self.path)!r} {what} ({_one_line(exc)}) while {action}",
-                             "full" if full else "io") from exc
+            if integrity.is_busy(exc):
+                raise integrity.locked_error(self.path, action, self._db) from exc
+            raise write_error(self.path, action, exc) from exc
+
+    @contextlib.contextmanager
+    def _read(self, action: str):
+        """SQLite failures of a read become StoreError ``"locked"`` / ``"damaged"``, not tracebacks."""
+        try:
+            yield self._db
+        except (sqlite3.DatabaseError, ValueError, TypeError, AttributeError) as exc:
+            if isinstance(exc, sqlite3.DatabaseError) and integrity.is_busy(exc):
+                raise integrity.locked_error(self.path, action, self._db) from exc
+            if isinstance(exc, sqlite3.DatabaseError) and not integrity.is_corrupt(exc) and not isinstance(
+                    exc, sqlite3.OperationalError):
+                raise
+            # damaged after the open's check, or a row that decodes wrong (bad UTF-8 or JSON)
+            problem = f"{action} failed ({type(exc).__name__}: {_one_line(exc)})"
+            raise integrity.damaged_error(self.path, problem, scan=False) from exc
 
     # -- cases ----------------------------------------------------------------------------
     def done(self) -> set[str]:
         """Return the hashes of the cases already stored."""
-        return {h for (h,) in self._db.execute("SELECT case_hash FROM results")}
+        with self._read("reading the stored cases") as db:
+            return {h for (h,) in db.execute("SELECT case_hash FROM results")}
 
     def count(self) -> int:
         """Return the number of stored cases."""
-        return self._db.execute("SELECT COUNT(*) FROM results").fetchone()[0]
+        with self._read("counting the stored cases") as db:
+            return db.execute("SELECT COUNT(*) FROM results").fetchone()[0]
 
     def insert(self, row: dict, *, owner: str | None = None) -> bool:
         """Store one case (and drop the caller's lease on it) in one transaction.
@@ -558,8 +479,12 @@ class ResultsStore:
         args: tuple = ()
         if status is not None:
             sql, args = sql + " WHERE status = ?", (status,)
+        with self._read("reading the stored cases"):
+            return self._rows(sql + " ORDER BY rowid", args, names, with_x)
+
+    def _rows(self, sql: str, args: tuple, names: list[str], with_x: bool) -> list[dict]:
         out = []
-        for values in self._db.execute(sql + " ORDER BY rowid", args):
+        for values in self._db.execute(sql, args):
             rec = dict(zip(names, values, strict=True))
             inputs = json.loads(rec["inputs"])
             row = {
@@ -578,15 +503,14 @@ class ResultsStore:
         return out
 
 
-def _now_iso() -> str:
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
-
-
 class LeaseKeeper:
     """A thread that renews a runner's leases every ``lease_s / 3`` seconds.
 
     It has its own connection, so leases stay alive however long one solve blocks the
-    coordinator.  A failure is kept in :attr:`error` for the coordinator to raise.
+    coordinator.  A failure is kept in :attr:`error` for the coordinator to raise.  The
+    connection is bound to the file the path named when the keeper was made (SQLite opens
+    the ``-wal`` by name on first use), and the path is checked before every renewal, so a
+    store replaced during the run is never written to by the keeper.
 
     Parameters
     ----------
@@ -600,6 +524,7 @@ class LeaseKeeper:
 
     def __init__(self, path: Path, owner: str, lease_s: float) -> None:
         self.path, self.owner, self.lease_s = path, owner, lease_s
+        self.identity = _identity_of(Path(path))
         self.error: BaseException | None = None
         self.renewals = 0
         self._stop = threading.Event()
@@ -610,23 +535,38 @@ class LeaseKeeper:
         self._thread.start()
         return self
 
+    def _moved(self) -> bool:
+        if _identity_of(Path(self.path)) == self.identity:
+            return False
+        self.error = StoreError(f"results store {str(self.path)!r} was removed or replaced during the run", "replaced")
+        return True
+
     def _run(self) -> None:
+        if self.identity is None or self._moved():
+            return
         try:
-            db = sqlite3.connect(self.path, timeout=30, isolation_level=None)
+            db = sqlite3.connect(self.path, timeout=busy_timeout(), isolation_level=None)
         except sqlite3.Error as exc:
             self.error = exc
             return
+        integrity.register(self.identity, +1)
         try:
-            while not self._stop.wait(self.lease_s / 3):
+            db.execute("SELECT COUNT(*) FROM leases").fetchone()  # opens the -wal while the path is still ours
+            while not self._moved() and not self._stop.wait(self.lease_s / 3):
+                if self._moved():  # replaced while waiting: never write into the file now at the path
+                    break
                 db.execute("UPDATE leases SET expires = ? WHERE owner = ?", (time.time() + self.lease_s, self.owner))
                 self.renewals += 1
         except sqlite3.Error as exc:
             self.error = exc
         finally:
             db.close()
+            integrity.register(self.identity, -1)
 
     def check(self) -> None:
         """Raise :class:`StoreError` if renewing failed."""
+        if isinstance(self.error, StoreError):
+            raise self.error
         if self.error is not None:
             raise StoreError(f"cannot renew leases in results store {str(self.path)!r}: {_one_line(self.error)}")
 

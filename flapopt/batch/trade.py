@@ -116,7 +116,7 @@ def continuation_sweep(problem, param: str, values: Sequence[float], *, fixed: d
     """
     problem = _problem(problem, fixed)
     if param not in problem.parameters:
-        raise InputError(f"unknown parameter {param!r}; known: {', '.join(sorted(problem.parameters))}")
+        raise InputError(f"param: unknown parameter {param!r}; known: {', '.join(sorted(problem.parameters))}")
     vals = {float(v) for v in values}  # the values and the anchor are checked by continuation()
     base = dict(params or {})
     order = []
@@ -228,10 +228,10 @@ def pareto_front(problem, eps_param: str, eps_values: Sequence[float], *, f2_key
         raise InputError(f"sense must be 'le' or 'ge', got {sense!r}")
     problem = _problem(problem, fixed)
     if eps_param not in problem.parameters:
-        raise InputError(f"unknown parameter {eps_param!r}; known: {', '.join(sorted(problem.parameters))}")
+        raise InputError(f"eps_param: unknown parameter {eps_param!r}; known: {', '.join(sorted(problem.parameters))}")
     order = sorted({float(e) for e in eps_values}, reverse=(sense == "le"))
     if not order:
-        raise InputError("pareto_front needs at least one bound")
+        raise InputError("eps_values: pareto_front needs at least one bound")
     base = dict(params or {})
     rows = []
 
@@ -240,7 +240,8 @@ def pareto_front(problem, eps_param: str, eps_values: Sequence[float], *, f2_key
                      warm=_warm(prev) if (warm and prev is not None) else None)
         row.update(eps=eps, f1=row["objective"], f2=(row["outputs"] or {}).get(f2_key))
         if row["success"] and row["f2"] is None:
-            raise InputError(f"problem outputs have no {f2_key!r}; got {', '.join(row['outputs']) or 'none'}")
+            raise InputError(f"f2_key: the problem's outputs have no {f2_key!r}; got "
+                             f"{', '.join(row['outputs']) or 'none'}")
         rows.append(row)
         return row
 

@@ -14,6 +14,10 @@ pipe close, reports the case as crashed and starts a fresh sandbox for the next 
 Messages are length-prefixed pickles over the child's stdin and a duplicate of its
 original stdout; the child's file descriptor 1 is redirected to ``/dev/null`` so that
 solver printing (Ipopt writes to C ``stdout``) cannot corrupt the protocol.
+
+Ctrl-C is the coordinator's business: a sandbox runs in its own process group (the terminal's
+SIGINT does not reach it) and ignores SIGINT besides, so an interrupted batch prints one line
+from the coordinator, which then kills its sandboxes, instead of a traceback from every worker.
 """
 
 from __future__ import annotations
@@ -102,6 +106,8 @@ class Sandbox:
         self._inbox: queue.Queue = queue.Queue()
         self.info: dict = {}
         self.spawned = 0
+        self._lock = threading.Lock()
+        self._shut = False
 
     # -- lifecycle ---------------------------------------------------------------------
     def alive(self) -> bool:
@@ -111,13 +117,16 @@ class Sandbox:
     def start(self, timeout: float) -> None:
         """Start the child and wait for its greeting (versions, pid) for up to ``timeout`` s."""
         self.close()
-        self._inbox = queue.Queue()
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "flapopt.batch.worker", str(os.getpid())],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=sandbox_env(), bufsize=0,
-        )
-        self._proc = proc
-        self.spawned += 1
+        with self._lock:  # a shutdown() from another thread either precedes this start or kills its child
+            if self._shut:
+                raise RuntimeError("the backend is shutting down")
+            self._inbox = queue.Queue()
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "flapopt.batch.worker", str(os.getpid())],
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=sandbox_env(), bufsize=0, process_group=0,
+            )
+            self._proc = proc
+            self.spawned += 1
         threading.Thread(target=self._reader, args=(proc, self._inbox), daemon=True).start()
         msg = self._get(timeout)
         if msg is None or msg[0] != "hello":
@@ -138,6 +147,12 @@ class Sandbox:
             return self._inbox.get(timeout=timeout)
         except queue.Empty:
             return "timeout"
+
+    def shutdown(self) -> None:
+        """Kill the child and refuse to start another (the backend is closing, e.g. after Ctrl-C)."""
+        with self._lock:
+            self._shut = True
+        self.close()
 
     def close(self) -> None:
         """Kill the child (if any) and reap it."""
@@ -287,6 +302,9 @@ def _solve_one(task: dict, cache: OrderedDict, out) -> dict:
                             max_iter=task["max_iter"], warm_start=task.get("warm_start"))
         call_time = time.perf_counter() - t
         result = normalise_result(raw)
+    except SystemExit as exc:  # the problem's own sys.exit is its failure, not the worker's death
+        return {"status": "error", "success": False, "build_time_s": build_time,
+                "call_time_s": time.perf_counter() - t, "error": f"solve() called sys.exit({exc.code!r})"}
     except Exception as exc:  # noqa: BLE001 - a failing case is a recorded result
         return {"status": "error", "success": False, "build_time_s": build_time,
                 "call_time_s": time.perf_counter() - t,
@@ -299,6 +317,9 @@ def _solve_one(task: dict, cache: OrderedDict, out) -> dict:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the sandbox child: greet, then solve cases until stdin closes."""
     argv = sys.argv[1:] if argv is None else argv
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # see the module docstring: the coordinator handles Ctrl-C
     _die_with_parent(int(argv[0]) if argv else os.getppid())
     out = os.fdopen(os.dup(1), "wb", buffering=0)
     devnull = os.open(os.devnull, os.O_WRONLY)

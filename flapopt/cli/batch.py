@@ -10,17 +10,20 @@ Examples
     flapopt batch spec.toml --dry-run --json
 
 Exit status: 0 when the batch ran (failed cases are results, counted in the summary); 2 on
-bad input (spec, option, store path), with one line on stderr; 1 when the run had to stop
-(store removed, replaced or full, dispatch fault), also with one line: the cases stored
-before are kept and a rerun resumes.
+bad input (spec, option, store path, a size above a limit), with one line on stderr; 1 when
+the run had to stop (store removed, replaced or full, dispatch fault, a problem script that
+fails to import), also with one line: the cases stored before are kept and a rerun resumes;
+130 / 143 / 129 after Ctrl-C / SIGTERM / SIGHUP, with one line counting the results kept.
 """
 
 from __future__ import annotations
 
 import json
+import signal
 import sys
 
 from flapopt.errors import InputError
+from flapopt.interrupts import acknowledge, exit_status, handle_termination, signal_name
 
 
 def register(subparsers) -> None:
@@ -46,6 +49,18 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     """Handle ``flapopt batch``; return the exit status."""
+    with handle_termination():  # SIGTERM / SIGHUP raise like Ctrl-C (run_batch holds them while it writes)
+        try:
+            return _run(args)
+        except KeyboardInterrupt as exc:  # BatchInterrupted says what was kept; otherwise nothing ran
+            acknowledge()  # reported here, in one line: the boundary in flapopt.cli must not report it again
+            name = signal_name(getattr(exc, "signum", signal.SIGINT))
+            text = str(exc) if hasattr(exc, "kept") else f"interrupted ({name}) before any case ran; nothing written"
+            sys.stderr.write(f"flapopt batch: {text}\n")
+            return exit_status(exc)
+
+
+def _run(args) -> int:
     from flapopt.batch.runner import BatchFault, format_summary, plan, run_batch
     from flapopt.batch.spec import load_spec
     from flapopt.batch.store import StoreError
@@ -54,7 +69,11 @@ def run(args) -> int:
     options = {"workers": args.workers, "dask_local": args.dask_local, "scheduler": args.scheduler,
                "time_limit_s": args.time_limit_s, "retries": args.retries, "max_cases": args.max_cases}
     if args.dry_run:
-        info = plan(spec, args.store, **options)
+        try:
+            info = plan(spec, args.store, **options)
+        except StoreError as exc:  # a damaged or locked store is a runtime condition (exit 1), not bad input
+            sys.stderr.write(f"flapopt batch: error: {' '.join(str(exc).split())}\n")
+            return 1
         if args.json:
             print(json.dumps(info))
         else:
@@ -67,9 +86,6 @@ def run(args) -> int:
         raise InputError("--store STORE.sqlite is required (or use --dry-run)")
     try:
         summary = run_batch(spec, args.store, progress=not args.no_progress, **options)
-    except KeyboardInterrupt:
-        sys.stderr.write("flapopt batch: interrupted; finished cases are stored, rerun to resume\n")
-        return 130
     except (StoreError, BatchFault) as exc:  # the run had to stop: a runtime fault, not bad input
         sys.stderr.write(f"flapopt batch: error: {' '.join(str(exc).split())}\n")
         return 1
