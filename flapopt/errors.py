@@ -186,8 +186,11 @@ def check_output_file(name: str, path) -> Path:
     Probes before any work is done (so a typo costs no solve): the parent directory must exist
     and be a directory, ``path`` must not be a directory, and opening it for appending must
     succeed (a file created by the probe is removed again). A full disk shows only on the real
-    write: that is a runtime fault, not bad input.
+    write: that is a runtime fault, not bad input. New writers use
+    :func:`flapopt.outputs.check_output_target`, which also leaves devices and FIFOs alone.
     """
+    if path is None or not str(path).strip():
+        raise InputError(f"{name}: an empty value was given; name a file")
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
@@ -215,8 +218,11 @@ def check_output_dir(name: str, path) -> Path:
     """Create the directory ``path`` (with parents) and check a file can be written in it.
 
     Raises :class:`InputError` naming the option and the path when ``path`` is a file, lies under
-    a file, or is not writable (a read-only directory or file system).
+    a file, or is not writable (a read-only directory or file system), and an empty value
+    (``Path("")`` is the current directory, which nobody means).
     """
+    if path is None or not str(path).strip():
+        raise InputError(f"{name}: an empty value was given; name an output folder")
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise InputError(f"{name} {str(p)!r} exists and is not a directory")

@@ -8,7 +8,8 @@ everywhere (``docs/conventions.md``, *Output files*):
   renamed onto it: a crash or a full disk never leaves half a file, and the old file stays whole
   until the new one is complete;
 * a character device (``/dev/stdout``, ``/dev/null``, a terminal) or a FIFO is written *through*,
-  never replaced: ``--csv /dev/stdout`` prints, and ``/dev/full`` stays a device;
+  never replaced: ``--csv /dev/stdout`` prints, and ``/dev/full`` stays a device (the writer
+  writes a temporary file first, copied through once complete: PNG writers need to seek);
 * a symbolic link the user gave is written through to its target (a link to ``/dev/stdout``
   prints; a link to a regular file has that file replaced atomically, the link kept);
 * a directory, a block device or a socket is refused (:class:`~flapopt.errors.InputError`, exit 2);
@@ -18,6 +19,7 @@ everywhere (``docs/conventions.md``, *Output files*):
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import tempfile
@@ -88,8 +90,13 @@ def check_output_target(option: str, path) -> Path:
         raise InputError(f"{option} {str(p)!r}: folder {str(p.parent)!r} does not exist")
     if not parent.is_dir():
         raise InputError(f"{option} {str(p)!r}: {str(p.parent)!r} is not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"{option} {str(p)!r}: folder {str(p.parent)!r} is not writable")
+    try:  # a real probe: os.access says yes to root on a read-only file system (/sys, a ro mount)
+        fd, probe = tempfile.mkstemp(prefix=f".{real.name}.", suffix=".probe", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError(f"{option} {str(p)!r}: folder {str(p.parent)!r} is not writable "
+                         f"({exc.strerror or exc})") from None
     return p
 
 
@@ -112,16 +119,13 @@ def write_output(option: str, path, write: Callable[[Path], None]) -> None:
     """
     p = check_output_target(option, path)
     if is_stream_target(p):
-        try:
-            write(p)
-        except OSError as exc:
-            exc.filename = str(p)
-            raise
+        _write_through(p, write)
         return
     real = _resolve(p)
-    fd, tmp = tempfile.mkstemp(prefix=f".{real.name}.", suffix=f".tmp{real.suffix}", dir=real.parent)
-    os.close(fd)
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{real.name}.", suffix=f".tmp{real.suffix}", dir=real.parent)
+        os.close(fd)
         write(Path(tmp))
         with open(tmp, "rb+") as fh:  # flush to the device: a full disk shows here, not after the rename
             os.fsync(fh.fileno())
@@ -132,11 +136,37 @@ def write_output(option: str, path, write: Callable[[Path], None]) -> None:
             pass
         os.replace(tmp, real)
     except OSError as exc:
+        if exc.errno is None:  # io.UnsupportedOperation and kin: no errno, no strerror to print
+            raise OSError(errno.EIO, f"cannot write ({exc})", str(p)) from exc
         exc.filename = str(p)
         raise
     finally:
-        if os.path.lexists(tmp):
+        if tmp is not None and os.path.lexists(tmp):
             os.unlink(tmp)
+
+
+def _write_through(p: Path, write: Callable[[Path], None]) -> None:
+    """Write to a device or FIFO: into a temporary file first, then its bytes through ``p``.
+
+    Writers may need a seekable file (matplotlib's PNG writer does; a pipe is not one), and a
+    writer that fails leaves nothing half-written on the stream.
+    """
+    fd, tmp = tempfile.mkstemp(prefix=".flapopt-", suffix=p.suffix)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        with open(tmp, "rb") as src, open(p, "wb", buffering=0) as dst:
+            while chunk := src.read(1 << 20):
+                view = memoryview(chunk)
+                while view:  # a pipe may take fewer bytes than given
+                    view = view[dst.write(view):]
+    except OSError as exc:
+        if exc.errno is not None:
+            exc.filename = str(p)
+            raise
+        raise OSError(errno.EIO, f"cannot write ({exc})", str(p)) from exc
+    finally:
+        os.unlink(tmp)
 
 
 def write_text_output(option: str, path, text: str) -> None:

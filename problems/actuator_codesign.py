@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from flapopt.cli._script import Parser, check_intervals, output_directory, run
+from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run, save_figure, write_text
 from flapopt.design.actuator_codesign import ActuatorCodesignProblem, ActuatorSpec
 from flapopt.design.passive_pitch import PassivePitchProblem, PassivePitchSpec, hawkmoth_with_axis, summarise
 from flapopt.ocp import continuation
@@ -97,8 +97,8 @@ def main(argv=None) -> int:
         sw = sweeps(ap, sol, args.sweep_points)
         summary["sweeps"] = sw
         summary["figures"] = [plot(out, ap, sol, sw)]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    (out / "solution.json").write_text(sol.to_json())
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))  # whole or not at all
+    write_text(out / "solution.json", sol.to_json())
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
     else:
@@ -137,16 +137,25 @@ def plot(out, ap, sol, sw) -> str:
     fig.suptitle("Linear actuator + passive pitch + elastic wing: power vs transmission and stiffness")
     fig.tight_layout()
     path = out / "resonance_sweeps.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return str(path)
 
 
 # -- batch interface ---------------------------------------------------------------------------------------
 
+#: The ``[fixed]`` settings of ``build_problem``, checked by flapopt batch before the problem is built.
+FIXED_INFO = {
+    "intervals": {"type": "integer", "ge": 2, "le": MAX_INTERVALS, "doc": "collocation intervals"},
+    "degree": {"type": "integer", "ge": 1, "le": 9, "doc": "Radau collocation degree"},
+}
+
 
 class _BatchActuator:
-    """The linear-actuator co-design in the batch protocol; ``transmission_rad_per_m`` may be fixed."""
+    """The linear-actuator co-design in the batch protocol; ``transmission_rad_per_m`` may be fixed.
+
+    A case succeeds as the script's optimum does, re-checks included (``recheck=True``).
+    """
 
     parameters = {"frequency_hz": 25.0, "body_mass_kg": 1.648e-3, "damping_ratio": 0.01,
                   "transmission_rad_per_m": None}
@@ -171,12 +180,16 @@ class _BatchActuator:
         rng = np.random.default_rng([seed, start])
         T0 = T or float(rng.uniform(1500, 3500))
         w0 = self.ap.start_from(self.ps, self.pp, transmission=T0, parameters=pars)
-        return self.ap.solve(w0, parameters=pars, fix=None if T is None else {"transmission": T}, max_iter=max_iter)
+        return self.ap.solve(w0, parameters=pars, fix=None if T is None else {"transmission": T}, max_iter=max_iter,
+                             recheck=True)
 
 
 def build_problem(**settings):
-    """Factory for ``flapopt batch``: settings ``intervals``, ``degree``."""
+    """Factory for ``flapopt batch``: settings ``intervals``, ``degree`` (see :data:`FIXED_INFO`)."""
     return _BatchActuator(**settings)
+
+
+build_problem.fixed_info = FIXED_INFO
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
+from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run, write_text
 from flapopt.design.declarations import PARAMETER_RANGES
 from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search, search_report
@@ -60,8 +60,9 @@ def main(argv=None) -> int:
 
     # 2. global search for the best stable optimum, re-checked in the time domain
     search = global_search(elastic, starts=args.starts, seed=args.seed)
-    if search.best is None:
-        print(json.dumps({"status": "no stable optimum found", "starts": search.starts}))
+    if search.best is None:  # a result (exit 1), with the reason: an infeasible lift constraint needs no more starts
+        print(json.dumps({"status": "no stable optimum found", "starts": search.starts,
+                          "diagnosis": search.diagnosis()}))
         return 1
     best = search.best
     summary = summarise(elastic, best)
@@ -90,10 +91,10 @@ def main(argv=None) -> int:
         figs.append(plot_sweep(out, fixed, reopt, summary["natural_frequency_hz"]))
         summary["figures"] = figs
         summary["sweep_warm_solve_time_median_s"] = statistics.median(r["solve_s"] for r in reopt if r["success"])
-        (out / "sweep.json").write_text(json.dumps({"fixed_kinematics": fixed, "reoptimised": reopt}, indent=1,
-                                                   default=float))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    (out / "solution.json").write_text(best.to_json())
+        write_text(out / "sweep.json", json.dumps({"fixed_kinematics": fixed, "reoptimised": reopt}, indent=1,
+                                                  default=float))
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))  # whole or not at all
+    write_text(out / "solution.json", best.to_json())
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
     else:
@@ -109,9 +110,25 @@ def main(argv=None) -> int:
 
 # -- batch interface (flapopt batch): build once per worker, solve many ------------------------------
 
+#: The ``[fixed]`` settings of ``build_problem``, checked by flapopt batch before the problem is built
+#: (docs/batch.md): the same grid sizes as the script's own --intervals / --degree.
+FIXED_INFO = {
+    "intervals": {"type": "integer", "ge": 2, "le": MAX_INTERVALS, "doc": "collocation intervals"},
+    "degree": {"type": "integer", "ge": 1, "le": 9, "doc": "Radau collocation degree"},
+    "objective": {"type": "string", "choices": ["rms", "mean_positive", "peak"]},
+    "solver": {"type": "string", "choices": ["ipopt", "fatrop"]},
+    "recheck_rtol": {"type": "number", "gt": 0.0, "lt": 1.0,
+                     "doc": "tolerance of the time-domain re-check on lift and P_RMS (HoverSpec.recheck_rtol)"},
+}
+
 
 class _BatchHover:
-    """The hover problem in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``."""
+    """The hover problem in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``.
+
+    A case succeeds as the script's optimum does: converged, Floquet-stable and confirmed by the
+    time-domain re-check (``HoverProblem.solve(..., recheck=True)``); the re-check's numbers are in
+    the stored outputs (``time_domain_passed``, ``time_domain_lift_to_weight``, ...).
+    """
 
     parameters = {"natural_frequency_hz": None, "frequency_hz": 25.0, "body_mass_kg": 1.648e-3,
                   "damping_ratio": 0.01}
@@ -125,12 +142,13 @@ class _BatchHover:
                          "le": PARAMETER_RANGES["body_mass"][1], "unit": "kg"},
         "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
     }
-    default_time_limit_s = 120.0  # a cold hover solve takes ~0.1 s; 150 iterations at most a few s
+    default_time_limit_s = 120.0  # a cold hover solve takes ~0.1 s and its re-check ~0.1 s; 150 iterations a few s
 
-    def __init__(self, intervals: int = 40, degree: int = 3, objective: str = "rms", solver: str = "ipopt"):
+    def __init__(self, intervals: int = 40, degree: int = 3, objective: str = "rms", solver: str = "ipopt",
+                 recheck_rtol: float = 1e-3):
         self.solver = check_choice("solver", solver, ("ipopt", "fatrop"))
-        self.problem = HoverProblem(spec=HoverSpec(objective=objective), intervals=intervals, degree=degree,
-                                    ipopt_options={"ipopt.max_iter": 150})
+        self.problem = HoverProblem(spec=HoverSpec(objective=objective, recheck_rtol=recheck_rtol),
+                                    intervals=intervals, degree=degree, ipopt_options={"ipopt.max_iter": 150})
 
     def solve(self, params: dict, *, start: int = 0, seed: int = 0, max_iter=None, warm_start=None):
         unknown = set(params) - set(self.parameters)
@@ -148,17 +166,34 @@ class _BatchHover:
                           pitch_amplitude=math.radians(rng.uniform(40, 75)), pitch_phase=rng.uniform(1.3, 1.9),
                           natural_frequency=2 * math.pi * (f1 or rng.uniform(60, 150)), parameters=pars)
         fix = None if f1 is None else 2 * math.pi * f1
+        sol = None
         if warm is None and self.solver == "fatrop":  # cold solves on fatrop; Ipopt where it does not converge
-            sol = hp.solve(w0, parameters=pars, natural_frequency=fix, max_iter=max_iter, solver="fatrop")
-            if sol.converged:
-                return sol
-        return hp.solve(w0, parameters=pars, natural_frequency=fix, max_iter=max_iter, warm=warm)
+            sol = hp.solve(w0, parameters=pars, natural_frequency=fix, max_iter=max_iter, solver="fatrop",
+                           recheck=True)
+        if sol is None or not sol.converged:
+            sol = hp.solve(w0, parameters=pars, natural_frequency=fix, max_iter=max_iter, warm=warm, recheck=True)
+        return _with_recheck_outputs(sol)
+
+
+def _with_recheck_outputs(sol: Solution) -> Solution:
+    """Copy the time-domain re-check's verdict and numbers into the summary, which the store keeps."""
+    check = sol.checks.get("time_domain")
+    if check is not None:
+        sol.summary["time_domain_passed"] = bool(check["passed"])
+        for key in ("rtol", "lift_to_weight", "power_rms_W", "lift_to_weight_nlp"):
+            if isinstance(check.get(key), float):
+                sol.summary[f"time_domain_{key}"] = check[key]
+    return sol
 
 
 def build_problem(**settings):
     """Factory for ``flapopt batch``: settings ``intervals``, ``degree``, ``objective``, ``solver``
-    (``"fatrop"``: cold solves on fatrop, ≈ 2× faster, see docs/performance.md)."""
+    (``"fatrop"``: cold solves on fatrop, see docs/performance.md), ``recheck_rtol`` (see
+    :data:`FIXED_INFO`, which flapopt batch checks before building)."""
     return _BatchHover(**settings)
+
+
+build_problem.fixed_info = FIXED_INFO
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from flapopt.cli._script import Parser, check_intervals, output_directory, run
+from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run, save_figure, write_text
 from flapopt.design.declarations import PARAMETER_RANGES
 from flapopt.design.hover import HoverProblem, HoverSpec
 from flapopt.design.hover import summarise as hover_summary
@@ -106,8 +106,8 @@ def main(argv=None) -> int:
                         "rad, β ≈ β₀ sin(ωt + φ_β) with roll α₀ sin ωt", "roll_torque_rms_Nm": "N·m"}
     if not args.no_plots:
         summary["figures"] = [plot(out, keep)]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    (out / "solution.json").write_text(sol.to_json())
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))  # whole or not at all
+    write_text(out / "solution.json", sol.to_json())
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
     else:
@@ -151,16 +151,28 @@ def plot(out, keep) -> str:
     fig.suptitle("Leading-edge axis, elastic wing: active vs passive pitch")
     path = out / "passive_vs_active.png"
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return str(path)
 
 
 # -- batch interface (flapopt batch) -----------------------------------------------------------------------
 
+#: The ``[fixed]`` settings of ``build_problem``, checked by flapopt batch before the problem is built.
+FIXED_INFO = {
+    "intervals": {"type": "integer", "ge": 2, "le": MAX_INTERVALS, "doc": "collocation intervals"},
+    "degree": {"type": "integer", "ge": 1, "le": 9, "doc": "Radau collocation degree"},
+    "axis": {"type": "string", "choices": ["leading_edge", "mid_chord"]},
+    "elastic": {"type": "boolean"},
+}
+
 
 class _BatchPassivePitch:
-    """The passive-pitch problem in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``."""
+    """The passive-pitch problem in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``.
+
+    A case succeeds as the script's optimum does, re-checks included (``recheck=True``: the
+    time-domain re-evaluation and the 30-wingbeat re-simulation).
+    """
 
     parameters = {"frequency_hz": 25.0, "body_mass_kg": 1.648e-3, "damping_ratio": 0.01,
                   "hinge_stiffness_Nm_per_rad": None}
@@ -192,13 +204,17 @@ class _BatchPassivePitch:
                       pitch_amplitude=math.radians(rng.uniform(50, 75)), pitch_phase=rng.uniform(1.3, 1.9),
                       natural_frequency=2 * math.pi * rng.uniform(60, 150),
                       parameters=pars)
-        return pp.solve(w0, parameters=pars, fix=None if k is None else {"hinge_stiffness": k}, max_iter=max_iter)
+        return pp.solve(w0, parameters=pars, fix=None if k is None else {"hinge_stiffness": k}, max_iter=max_iter,
+                        recheck=True)
 
 
 def build_problem(**settings):
     """Factory for ``flapopt batch``: settings ``intervals``, ``degree``, ``axis`` (leading_edge | mid_chord),
-    ``elastic``."""
+    ``elastic`` (see :data:`FIXED_INFO`)."""
     return _BatchPassivePitch(**settings)
+
+
+build_problem.fixed_info = FIXED_INFO
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ from flapopt.analysis.transients import (
     two_wing_yaw_rate,
     yaw_rate_sweep,
 )
-from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
+from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run, save_figure, write_text
 from flapopt.design.phase_transition import PhaseTransitionProblem, TransitionSpec, summarise
 from flapopt.model.presets import bumblebee, fruitfly, hawkmoth_ch4
 
@@ -134,7 +134,7 @@ def main(argv=None) -> int:
         summary["seed_studies"] = seed_studies(out, plots=not args.no_plots)
     if not args.no_plots:
         plot_transitions(out, move, yaw, sol_a, sol_b, sol_bt, prof, T_q, limit)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text(out / "summary.json", json.dumps(summary, indent=2))  # whole or not at all
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -211,7 +211,7 @@ def plot_seed(out, m, phases, f45, sweep, imp, yaw, scal):
     ax[0].legend()
     fig.suptitle("Fig. 4.5: one-wing aerodynamic force, body frame, $\\phi_\\gamma = \\pi/2$")
     fig.tight_layout()
-    fig.savefig(out / "fig_4_5_forces.png", dpi=120)
+    save_figure(fig, out / "fig_4_5_forces.png", dpi=120)
     plt.close(fig)
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
     for i, a in enumerate("XYZ"):
@@ -223,7 +223,7 @@ def plot_seed(out, m, phases, f45, sweep, imp, yaw, scal):
     ax[0].legend()
     ax[1].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "fig_4_6_4_7_averages.png", dpi=120)
+    save_figure(fig, out / "fig_4_6_4_7_averages.png", dpi=120)
     plt.close(fig)
     fig, ax = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
     for r, n in enumerate((1, 5)):
@@ -233,7 +233,7 @@ def plot_seed(out, m, phases, f45, sweep, imp, yaw, scal):
             ax[r, i].set(title=f"$\\tilde J_{a}$, N = {n}", xlabel="$\\phi_f$ (rad)")
     ax[0, 0].legend()
     fig.tight_layout()
-    fig.savefig(out / "fig_4_9_impulses.png", dpi=120)
+    save_figure(fig, out / "fig_4_9_impulses.png", dpi=120)
     plt.close(fig)
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
     for i, a in enumerate("XYZ"):
@@ -243,7 +243,7 @@ def plot_seed(out, m, phases, f45, sweep, imp, yaw, scal):
     ax[1].set(xlabel="R (mm)", ylabel="rms J_in / rms J_aero", xscale="log")
     ax[0].legend()
     fig.tight_layout()
-    fig.savefig(out / "fig_4_10_scaling.png", dpi=120)
+    save_figure(fig, out / "fig_4_10_scaling.png", dpi=120)
     plt.close(fig)
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
     for c, n in enumerate((1, 5)):
@@ -253,7 +253,7 @@ def plot_seed(out, m, phases, f45, sweep, imp, yaw, scal):
         ax[c].set(title=f"Fig. 4.11: one-wing $\\omega_{{Z,B}}$, N = {n}", xlabel="$\\phi_f$ (rad)", ylabel="deg/s")
     ax[0].legend()
     fig.tight_layout()
-    fig.savefig(out / "fig_4_11_yaw_rate.png", dpi=120)
+    save_figure(fig, out / "fig_4_11_yaw_rate.png", dpi=120)
     plt.close(fig)
 
 
@@ -290,7 +290,7 @@ def plot_transitions(out, move, yaw, sol_a, sol_b, sol_bt, prof, T_q, limit):
     for a in ax:
         a.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(out / "phase_transitions.png", dpi=120)
+    save_figure(fig, out / "phase_transitions.png", dpi=120)
     plt.close(fig)
 
 

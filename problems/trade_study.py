@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from flapopt.cli._script import Parser, output_directory, run
+from flapopt.cli._script import Parser, output_directory, run, save_figure, write_text
 from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search
 from flapopt.design.hover_sweeps import pareto_bound, sweep_natural_frequency, sweep_parameter
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
                "power_vs_natural_frequency": vs_w1, "power_vs_flapping_frequency": vs_f,
                "pareto_power_vs_pitch_amplitude": front, "presets": presets}
     _plot(out, vs_w1, vs_f, front)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    write_text(out / "summary.json", json.dumps(summary, indent=1, default=float))  # whole or not at all
     if args.json:
         print(json.dumps(summary, indent=1, default=float))
     else:
@@ -86,7 +86,7 @@ def _plot(out, vs_w1, vs_f, front):
     ax[2].plot([math.degrees(r["value"]) for r in ok], [r["power_rms_W"] for r in ok], "o-")
     ax[2].set(xlabel="max pitch amplitude (deg)", ylabel="P_RMS (W)", title="Pareto front (ε-constraint)")
     fig.tight_layout()
-    fig.savefig(out / "trade_study.png", dpi=120)
+    save_figure(fig, out / "trade_study.png", dpi=120)
     plt.close(fig)
 
 

@@ -27,8 +27,17 @@ import sys
 
 import numpy as np
 
-from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run
-from flapopt.design.wing_design import DEFLECTION_LIMIT, DesignSpec, WingDesignProblem
+from flapopt.cli._script import (
+    MAX_INTERVALS,
+    Parser,
+    check_intervals,
+    load_wing_file,
+    output_directory,
+    run,
+    save_figure,
+    write_text,
+)
+from flapopt.design.wing_design import DEFLECTION_LIMIT, DesignSpec, WingDesignProblem, fuselage_mass
 from flapopt.design.wing_design_search import (
     START_KINEMATICS,
     frequencies_hz,
@@ -39,10 +48,16 @@ from flapopt.design.wing_design_search import (
 )
 from flapopt.design.wing_structure import MATERIAL_PAIRS
 from flapopt.errors import InputError
+from flapopt.fem.wing_modes import check_mesh_size
 from flapopt.ocp import Solution, sweep
 
 KINEMATICS = START_KINEMATICS
 """Start kinematics of every search (flapopt.design.wing_design_search.START_KINEMATICS)."""
+
+
+_OPTIONS = {"deflection_limit": "--deflection-limit", "strain_limit_factor": "--strain-limit-factor",
+            "n_modes": "--modes"}
+"""DesignSpec field -> the option that sets it (for the messages)."""
 
 
 def parse_args(argv=None):
@@ -68,7 +83,7 @@ def parse_args(argv=None):
     if not 1 <= a.levels <= 12:
         p.error(f"--levels must be an integer in 1..12, got {a.levels}")
     check_intervals(p, a.intervals, a.degree)
-    check_intervals(p, a.search_intervals, a.degree)
+    check_intervals(p, a.search_intervals, a.degree, option="--search-intervals")
     if not 1 <= a.modes <= 6:
         p.error(f"--modes must be an integer in 1..6, got {a.modes}")
     if not 1 <= a.workers <= 64:
@@ -84,16 +99,11 @@ def parse_args(argv=None):
 
 
 def _definition(path):
-    from flapopt.errors import check_input_file
     from flapopt.model.presets import preset_definition
-    from flapopt.model.wing_file import load_wing_definition
 
     if path is None:
         return preset_definition("hawkmoth-ch5")
-    try:
-        return load_wing_definition(check_input_file("--wing", path))
-    except InputError as exc:
-        raise InputError(f"--wing {exc}") from None
+    return load_wing_file("--wing", path)  # every message names --wing and the file
 
 
 def _row(res) -> dict:
@@ -125,9 +135,20 @@ def _reference(defn, design, spec, args):
 def main(argv=None) -> int:
     args = parse_args(argv)
     defn = _definition(args.wing)
-    spec = DesignSpec(n_modes=args.modes, strain_limit_factor=args.strain_limit_factor,
-                      deflection_limit=args.deflection_limit)  # InputError names the field
+    try:
+        spec = DesignSpec(n_modes=args.modes, strain_limit_factor=args.strain_limit_factor,
+                          deflection_limit=args.deflection_limit)
+    except InputError as exc:  # the library names its field; say which option sets it
+        option = next((o for k, o in _OPTIONS.items() if str(exc).startswith(k)), None)
+        raise InputError(f"{option}: {exc}" if option else str(exc)) from None
+    # everything that can be refused without a solve is refused before the output folder exists
+    try:
+        fuselage_mass(defn)  # a flier lighter than its two wings
+    except InputError as exc:
+        raise InputError(f"--wing {args.wing or '(default hawkmoth-ch5)'}: {exc}") from None
+    check_mesh_size(defn, args.mesh_size_mm * 1e-3, "--mesh-size-mm")  # element count, thin plate
     out = output_directory(args.out)
+    pending = {}  # path -> text: the definition files are written with the summary, at the end
 
     # 1. the references: the rigid wing and the abstract ω₁ knob (own FE modes, every modulus scaled)
     rigid = _reference(defn, "rigid", spec, args)
@@ -152,18 +173,20 @@ def main(argv=None) -> int:
             row["saving_vs_rigid_optimum"] = 1.0 - res.summary["power_rms_W"] / p_rigid
             row["saving_survives_fraction"] = (p_rigid - res.summary["power_rms_W"]) / (p_rigid - p_abs)
             path = out / f"designed_{res.material.replace('+', '_')}.toml"
-            _write(res.problem, res.best, path)
+            pending[path] = _definition_text(res.problem, res.best)
             row["definition_file"] = str(path)
         rows.append(row)
     best = next((r for r in ranking if r.success), None)
     if best is None:
         summary = {"status": "no successful design", "ranking": rows, "references": refs}
-        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+        _write_all(pending)
+        write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
         print(json.dumps(summary, indent=2, default=float) if args.json else "no successful design")
         return 1
+    pending[out / "designed_wing.toml"] = _definition_text(best.problem, best.best)
     summary = dict(best.summary)
     summary.update({
-        "definition_file": str(_write(best.problem, best.best, out / "designed_wing.toml")),
+        "definition_file": str(out / "designed_wing.toml"),
         "wing": defn.name,
         "reference_wing_mass_kg": defn.mass_properties().mass,
         "references": refs,
@@ -193,16 +216,18 @@ def main(argv=None) -> int:
         ddef = best.problem.definition_at(best.best)
         fig = mode_shape_figure(rmodes, strut=ddef.strut_curve() if ddef.strut is not None else None,
                                 point_masses=ddef.point_masses, title=f"{ddef.name} (as built)")
-        fig.savefig(out / "designed_wing_modes.png", dpi=110)
+        save_figure(fig, out / "designed_wing_modes.png", dpi=110)
         import matplotlib.pyplot as plt
 
         plt.close(fig)
         figs.append(str(out / "designed_wing_modes.png"))
         summary["figures"] = figs
     text = json.dumps(summary, indent=2, default=_plain)
-    (out / "summary.json").write_text(text)
-    (out / "table.md").write_text(markdown_table(summary))
-    (out / "solution.json").write_text(best.best.to_json())
+    table = markdown_table(summary)
+    _write_all(pending)  # every file whole or not at all (flapopt.outputs), all after the last solve
+    write_text(out / "summary.json", text)
+    write_text(out / "table.md", table)
+    write_text(out / "solution.json", best.best.to_json())
     if args.json:
         print(text)
     else:
@@ -264,10 +289,15 @@ def _deflection_sensitivity(problem: WingDesignProblem, sol: Solution) -> list[d
              "natural_frequencies_hz": frequencies_hz(s) if s.converged else None} for s in sols]
 
 
-def _write(problem, sol, path):
-    from flapopt.model.wing_file import write_wing_definition
+def _definition_text(problem, sol) -> str:
+    from flapopt.model.wing_file import dumps_wing_definition
 
-    return write_wing_definition(problem.definition_at(sol), path)
+    return dumps_wing_definition(problem.definition_at(sol))
+
+
+def _write_all(pending: dict) -> None:
+    for path, text in pending.items():
+        write_text(path, text)
 
 
 def _plain(o):
@@ -280,9 +310,25 @@ def _plain(o):
 
 # -- batch interface (flapopt batch): build once per worker, solve many ------------------------------
 
+#: The ``[fixed]`` settings of ``build_problem``, checked by flapopt batch before the problem is built:
+#: the ranges of the script's own options.
+FIXED_INFO = {
+    "materials": {"type": "string", "choices": list(MATERIAL_PAIRS)},
+    "wing": {"type": "string", "doc": "wing definition file (default: the Table 5.1 hawkmoth)"},
+    "intervals": {"type": "integer", "ge": 2, "le": MAX_INTERVALS, "doc": "collocation intervals"},
+    "degree": {"type": "integer", "ge": 1, "le": 9, "doc": "Radau collocation degree"},
+    "modes": {"type": "integer", "ge": 1, "le": 6, "doc": "wing modes in the dynamics"},
+    "mesh_size_mm": {"type": "number", "gt": 0.0, "unit": "mm", "doc": "FE element size"},
+    "box": {"type": "table", "doc": "design variable -> [lo, hi] (SI)"},
+}
+
 
 class _BatchWingDesign:
-    """The co-design in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``."""
+    """The co-design in the batch protocol: ``solve(params, start=, seed=, ...) -> Solution``.
+
+    A case succeeds as the script's designs do: converged and confirmed by the as-built re-check
+    (``recheck=True``: the wing rebuilt from its own definition, fresh FE, re-simulated).
+    """
 
     parameters = {"strain_limit_factor": 1.0, "deflection_limit": DEFLECTION_LIMIT, "damping_ratio": 0.01}
     parameter_info = {
@@ -316,13 +362,16 @@ class _BatchWingDesign:
             w0 = pb.start(design=design, roll_amplitude=math.radians(rng.uniform(50, 70)),
                           pitch_amplitude=math.radians(rng.uniform(45, 70)), pitch_phase=rng.uniform(1.4, 1.8),
                           parameters=pars)
-        return pb.solve(w0, parameters=pars, warm=warm, max_iter=max_iter)
+        return pb.solve(w0, parameters=pars, warm=warm, max_iter=max_iter, recheck=True)
 
 
 def build_problem(**settings):
     """Factory for ``flapopt batch``: settings ``materials``, ``wing``, ``intervals``, ``degree``, ``modes``,
-    ``mesh_size_mm``, ``box`` (variable -> [lo, hi], SI)."""
+    ``mesh_size_mm``, ``box`` (variable -> [lo, hi], SI; see :data:`FIXED_INFO`)."""
     return _BatchWingDesign(**settings)
+
+
+build_problem.fixed_info = FIXED_INFO
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ Exit status: 0 on success, 2 on bad input (one line on stderr), 1 on an internal
   system, name too long, symlink loop), 1 otherwise (disk full, I/O error);
 * :class:`~flapopt.errors.FlapoptRuntimeError` (a computation, the solver or the physics failed
   on accepted input) and any other exception: exit 1;
-* Ctrl-C: exit 130.
+* Ctrl-C: exit 130, SIGTERM: exit 143 (128 + the signal number), one line ``interrupted (SIGTERM)``.
 """
 
 from __future__ import annotations
@@ -23,9 +23,11 @@ import errno
 import importlib
 import pkgutil
 import re
+import signal
 import sys
 
 from flapopt.errors import FlapoptRuntimeError, InputError
+from flapopt.interrupts import Interrupted, acknowledge, exit_status, handle_termination, pending, signal_name
 
 #: OSErrors that mean "the path you gave is wrong" (exit 2); any other OSError is a runtime fault.
 PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
@@ -87,7 +89,18 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``flapopt`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
 
     argparse errors raise ``SystemExit(2)`` after printing their one line, as argparse does.
+    SIGTERM and SIGHUP end the command like Ctrl-C (:func:`flapopt.interrupts.handle_termination`):
+    one line ``interrupted (SIGTERM)`` and exit status 128 + the signal number, never a traceback.
     """
+    try:
+        with handle_termination():
+            return _main(argv)
+    except KeyboardInterrupt as exc:  # during parsing, or a second signal while the first was handled
+        sys.stderr.write(f"flapopt: interrupted ({signal_name(getattr(exc, 'signum', signal.SIGINT))})\n")
+        return exit_status(exc)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "handler", None) is None:
@@ -97,7 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     prog = " ".join(["flapopt", args.command] + ([args.stage_command] if getattr(args, "stage_command", None)
                                                   else []))
     try:
-        return int(args.handler(args) or 0)
+        code = int(args.handler(args) or 0)
+        if pending() is not None:  # a library swallowed the interrupt (a stopped solve): still one
+            raise Interrupted(pending())
+        return code
     except InputError as exc:
         sys.stderr.write(f"{prog}: error: {one_line(exc)}\n")
         return 2
@@ -108,9 +124,10 @@ def main(argv: list[str] | None = None) -> int:
         bad_path = isinstance(exc, PATH_ERRORS) or exc.errno in PATH_ERRNOS
         sys.stderr.write(f"{prog}: {'error' if bad_path else 'failed'}: {one_line(_os_error_line(exc))}\n")
         return 2 if bad_path else 1
-    except KeyboardInterrupt:
-        sys.stderr.write(f"{prog}: interrupted\n")
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (flapopt.interrupts.Interrupted)
+        acknowledge()
+        sys.stderr.write(f"{prog}: interrupted ({signal_name(getattr(exc, 'signum', signal.SIGINT))})\n")
+        return exit_status(exc)
     except MemoryError:
         sys.stderr.write(f"{prog}: failed: out of memory; try smaller sizes (see --help for the limits)\n")
         return 1

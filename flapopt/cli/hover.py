@@ -13,7 +13,8 @@ its keys. Writes ``summary.json`` and ``solution.json`` into ``--out`` (default
 
 ω₁ bounds default to f/25 … 20 f (f the flier's flapping frequency): 1 … 500 Hz for the hawkmoth's 25 Hz,
 the seed's Eq. 5.19 with its 0 Hz replaced as in :class:`~flapopt.design.hover.HoverSpec`. Bad files and
-options exit with status 2 and one line, before any solve; no file is written then.
+options exit with status 2 and one line, before any solve; no file is written then. A run that fails
+or is interrupted later removes what it wrote (and the ``--out`` folder, if it created it).
 """
 
 from __future__ import annotations
@@ -25,10 +26,19 @@ import pathlib
 
 import numpy as np
 
-from flapopt.errors import ComputeError, InputError, check_finite_result, check_input_file, check_int_range
+from flapopt.cli._script import (
+    MAX_INTERVALS,
+    MIN_INTERVALS,
+    check_intervals_value,
+    load_wing_file,
+    output_directory,
+    removed_on_error,
+    write_text,
+)
+from flapopt.errors import ComputeError, InputError, check_finite_result, check_int_range
 
 STARTS_RANGE = (1, 1000)
-INTERVALS_RANGE = (2, 2000)
+INTERVALS_RANGE = (MIN_INTERVALS, MAX_INTERVALS)
 DEGREE_RANGE = (1, 9)
 MODES_RANGE = (1, 12)
 OBJECTIVES = ("rms", "mean_positive", "peak")
@@ -61,7 +71,7 @@ def _validate(args: argparse.Namespace) -> None:
     check_int_range("--starts", args.starts, *STARTS_RANGE)
     if args.seed < 0:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
-    check_int_range("--intervals", args.intervals, *INTERVALS_RANGE)
+    check_intervals_value("--intervals", args.intervals)  # the scripts' one check (flapopt.cli._script)
     check_int_range("--degree", args.degree, *DEGREE_RANGE)
     check_int_range("--modes", args.modes, *MODES_RANGE)
     check_int_range("--workers", args.workers, 1, 64)
@@ -75,32 +85,29 @@ def _validate(args: argparse.Namespace) -> None:
             raise InputError(f"--natural-frequency-bounds-hz must satisfy 0 < LO < HI < 1e5, got {b}")
 
 
-def _load(path: str):
-    from flapopt.model.wing_file import load_wing_definition
-
-    p = check_input_file("--wing", path)
-    try:
-        return load_wing_definition(p)
-    except InputError as exc:
-        raise InputError(f"--wing {exc}") from None
-
-
 def run(args: argparse.Namespace) -> int:
     _validate(args)
-    defn = _load(args.wing)
+    defn = load_wing_file("--wing", args.wing)
+    with removed_on_error():  # a failed or interrupted run leaves no folder or file behind
+        return _run(args, defn)
+
+
+def _run(args: argparse.Namespace, defn) -> int:
     f = defn.flier.frequency
     lo, hi = args.natural_frequency_bounds_hz or (f / 25.0, 20.0 * f)
     from flapopt.design.hover import HoverProblem, HoverSpec, summarise
     from flapopt.design.hover_search import global_search, search_report
-    from flapopt.errors import check_output_dir
-    from flapopt.fem.wing_modes import wing_insect
+    from flapopt.fem.wing_modes import check_mesh_size, wing_insect
 
     h = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
+    check_mesh_size(defn, h, "--mesh-size-mm")  # element count and thin plate, before any FE work
+    if args.out is not None and not args.out.strip():
+        raise InputError("--out: an empty value was given; name an output folder (default results/hover/<wing name>)")
+    out = output_directory(args.out or f"results/hover/{defn.name}")  # before any solve
     try:
         insect = wing_insect(defn, n_modes=args.modes, mesh_size=h)
     except InputError as exc:
         raise InputError(f"--modes / --mesh-size-mm: {exc}") from None
-    out = check_output_dir("--out", pathlib.Path(args.out or f"results/hover/{defn.name}"))  # before any solve
     spec = HoverSpec(objective=args.objective, optimise_natural_frequency=not args.as_built,
                      natural_frequency_bounds_hz=(lo, hi))
     elastic = HoverProblem(insect, spec, intervals=args.intervals, degree=args.degree,
@@ -115,9 +122,9 @@ def run(args: argparse.Namespace) -> int:
             extra.append(s)
             if s.converged and s.stable and (best is None or s.objective < best.objective):
                 best = s
-    if best is None:
-        raise ComputeError(f"no stable hover optimum found for {defn.name!r} in {search.starts} starts "
-                           "(try more --starts or other --natural-frequency-bounds-hz)")
+    if best is None:  # say why: an infeasible lift constraint is not cured by more --starts
+        raise ComputeError(f"no stable hover optimum found for {defn.name!r} in {search.starts} starts: "
+                           f"{search.diagnosis()}")
     summary = summarise(elastic, best)
     rigid = HoverProblem(insect, HoverSpec(elastic=False, objective=args.objective), intervals=args.intervals,
                          degree=args.degree)
@@ -140,8 +147,8 @@ def run(args: argparse.Namespace) -> int:
     check_finite_result("the hover summary", {k: v for k, v in summary.items() if k in (
         "power_rms_W", "power_rms_rigid_W", "compliance_ratio", "lift_to_weight")})
     text = json.dumps(summary, indent=2, default=float)
-    (out / "summary.json").write_text(text)
-    (out / "solution.json").write_text(best.to_json())
+    write_text(out / "summary.json", text)  # each whole or not at all (flapopt.outputs)
+    write_text(out / "solution.json", best.to_json())
     if args.json:
         print(text)
     else:
@@ -169,6 +176,6 @@ def _figures(out: pathlib.Path, problem, best, summary: dict, as_built: bool) ->
         fixed = sweep_natural_frequency(problem, best, grid, reoptimise=False)
         reopt = sweep_natural_frequency(problem, best, grid, reoptimise=True)
         figs.append(plot_sweep(out, fixed, reopt, summary["natural_frequency_hz"]))
-        (out / "sweep.json").write_text(json.dumps({"fixed_kinematics": fixed, "reoptimised": reopt}, indent=1,
-                                                   default=float))
+        write_text(out / "sweep.json", json.dumps({"fixed_kinematics": fixed, "reoptimised": reopt}, indent=1,
+                                                  default=float))
     return figs

@@ -32,18 +32,21 @@ import sys
 
 import numpy as np
 
-from flapopt.errors import InputError, check_finite_result, check_int_range, check_output_file, naming_path
+from flapopt.cli._script import check_png_target, write_png
+from flapopt.errors import InputError, check_finite_result, check_int_range
 
 PLANFORMS = ("semi-ellipse", "triangle", "rectangle")
 LENGTH_RANGE_MM = (0.01, 10_000.0)
 MIN_THICKNESS_UM = 0.01
 MAX_THICKNESS_RATIO = 0.1
-"""Largest thickness / min(span, chord) for Kirchhoff plate theory."""
+"""Largest thickness / min(span, chord) for Kirchhoff plate theory (= flapopt.model.wing.THIN_PLATE_RATIO,
+kept literal so that ``flapopt --help`` imports no physics; a test keeps the two equal)."""
 DENSITY_RANGE = (0.1, 1e5)
 YOUNGS_MODULUS_RANGE = (1e3, 1e13)
 MAX_MODES = 50
 MAX_ELEMENTS = 20_000
-"""Largest estimated mesh (triangles) the command builds: ≈ 2 GB of memory, ≈ 40 s."""
+"""Largest estimated mesh (triangles) the command builds: ≈ 2 GB of memory, ≈ 40 s
+(= flapopt.fem.mesh.MAX_ELEMENTS, kept literal for the help text; a test keeps the two equal)."""
 AREA_FACTOR = {"semi-ellipse": math.pi / 4.0, "triangle": 0.5, "rectangle": 1.0}
 """Planform area / (span × maximum chord)."""
 
@@ -70,7 +73,8 @@ def register(subparsers) -> None:
                         "for planform area A (≈ 2 GB, 40 s)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", metavar="FILE.png", default=None,
-                   help="draw the mode shapes over the planform (the directory must exist)")
+                   help="draw the mode shapes over the planform (PNG; the directory must exist; a device such "
+                        "as /dev/stdout is written through)")
     p.set_defaults(handler=run)
 
 
@@ -93,11 +97,12 @@ def _check(args) -> None:
         v = getattr(args, name)
         if not (math.isfinite(v) and lo <= v <= hi):
             raise InputError(f"{_opt(name)} must be a number in [{lo:g}, {hi:g}] mm, got {v!r}")
-    t_max_um = MAX_THICKNESS_RATIO * min(args.span_mm, args.chord_mm) * 1e3
     t = args.thickness_um
-    if not (math.isfinite(t) and MIN_THICKNESS_UM <= t <= t_max_um):
-        raise InputError(f"--thickness-um must lie in [{MIN_THICKNESS_UM:g}, {t_max_um:g}] µm (at most a tenth of "
-                         f"min(span, chord) for a thin Kirchhoff plate), got {t!r}")
+    if not (math.isfinite(t) and MIN_THICKNESS_UM <= t):
+        raise InputError(f"--thickness-um must be a number >= {MIN_THICKNESS_UM:g} µm, got {t!r}")
+    from flapopt.model.wing import check_thin_plate  # the one thin-plate check of every path that builds a plate
+
+    check_thin_plate("--thickness-um", t * 1e-6, args.span_mm * 1e-3, args.chord_mm * 1e-3)
     for name, (vlo, vhi) in (("density_kg_m3", DENSITY_RANGE), ("youngs_modulus_pa", YOUNGS_MODULUS_RANGE)):
         v = getattr(args, name)
         if not (math.isfinite(v) and vlo <= v <= vhi):
@@ -110,23 +115,20 @@ def _check(args) -> None:
     if not (math.isfinite(h) and 0 < h <= 0.5 * small):
         raise InputError(f"--mesh-size-mm must lie in (0, {0.5 * small:g}] (half the smaller of span and chord), "
                          f"got {args.mesh_size_mm!r}")
-    n = estimated_elements(args.planform, args.span_mm, args.chord_mm, h)
-    if n > MAX_ELEMENTS:
-        h_min = h * math.sqrt(n / MAX_ELEMENTS)
-        raise InputError(f"--mesh-size-mm {h:g} would mesh the {args.span_mm:g} x {args.chord_mm:g} mm wing with "
-                         f"≈ {n:.3g} triangles, more than the {MAX_ELEMENTS} allowed (≈ 2 GB); "
-                         f"use --mesh-size-mm >= {h_min:.3g}")
-    if args.plot is not None and not args.plot.lower().endswith(".png"):
-        raise InputError(f"--plot must name a .png file, got {args.plot!r}")
+    from flapopt.fem.mesh import check_mesh_elements  # the limit every FE mesh shares
+
+    check_mesh_elements("--mesh-size-mm", AREA_FACTOR[args.planform] * args.span_mm * args.chord_mm * 1e-6, h * 1e-3)
+    if args.plot is not None:
+        check_png_target("--plot", args.plot)
+
 
 
 def estimated_elements(planform: str, span_mm: float, chord_mm: float, h_mm: float) -> float:
-    """Triangles the mesher makes for mesh size ``h_mm``: 4 A / (√3 h²) (equilateral lattice).
+    """Triangles the mesher makes for mesh size ``h_mm``: 4 A / (√3 h²) (equilateral lattice,
+    :func:`flapopt.fem.mesh.estimated_elements`)."""
+    from flapopt.fem.mesh import estimated_elements as estimate
 
-    Computed from the ratios span/h and chord/h so that extreme inputs give a large finite number
-    or ``inf``, never NaN.
-    """
-    return 4.0 * AREA_FACTOR[planform] * (span_mm / h_mm) * (chord_mm / h_mm) / math.sqrt(3.0)
+    return estimate(AREA_FACTOR[planform] * span_mm * chord_mm, h_mm)
 
 
 def _opt(name: str) -> str:
@@ -135,8 +137,6 @@ def _opt(name: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    if args.plot is not None:
-        check_output_file("--plot", args.plot)
     from flapopt.fem.plate import modal_analysis
     from flapopt.model.wing import MassProperties
 
@@ -197,7 +197,6 @@ def _plot(res, path: str) -> None:
 
     fig = mode_shape_figure(res, mesh=True)
     try:
-        with naming_path(path):  # an OSError here (disk full) is a runtime fault: the CLI says so, exit 1
-            fig.savefig(path, dpi=110)
+        write_png("--plot", fig, path)  # an OSError here (disk full) is a runtime fault: the CLI says so, exit 1
     finally:
         plt.close(fig)

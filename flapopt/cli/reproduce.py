@@ -7,7 +7,8 @@ figures. ``--json`` prints the table rows as JSON on stdout (the progress bar go
 Exit status 0 when every selected study ran (``skipped`` studies, e.g. a module not yet in the
 tree, do not fail the run), 1 when one failed, 2 on bad input. ``--out`` is created (with its
 parents) and checked for writing before any study runs: a file, a path under a file or a
-read-only directory is refused in one line with exit status 2.
+read-only directory is refused in one line with exit status 2. ``--list`` (with ``--json``: as JSON)
+takes no other option: ``--only``, ``--fast``, ``--out`` or ``--no-figures`` with it are refused.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import sys
 
 from flapopt.errors import InputError, check_output_dir, naming_path
 
+DEFAULT_OUT = "results/reproduction"
+
 
 def register(sub) -> None:
     p = sub.add_parser("reproduce", help="reproduce the seed's results and write results/reproduction/",
@@ -27,7 +30,7 @@ def register(sub) -> None:
     p.add_argument("--only", action="append", default=None, metavar="NAME",
                    help="run only these studies (repeat or comma-separate); see --list")
     p.add_argument("--fast", action="store_true", help="coarse CI variants of every study")
-    p.add_argument("--out", default="results/reproduction",
+    p.add_argument("--out", default=None,
                    help="output directory, created if missing; must be writable (default results/reproduction)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
@@ -63,11 +66,20 @@ def _json_safe(obj):
 def run(args: argparse.Namespace) -> int:
     from flapopt.studies.reproduce import STUDIES, Context, run_studies, table, write_report
 
-    if args.list:
-        for k, (title, _) in STUDIES.items():
-            print(f"{k:18s} {title}")
+    if args.list:  # options that would do nothing with --list are refused, not silently dropped
+        idle = [o for o, given in (("--only", args.only), ("--fast", args.fast), ("--out", args.out is not None),
+                                   ("--no-figures", args.no_figures)) if given]
+        if idle:
+            raise InputError(f"--list only lists the studies; {', '.join(idle)} would do nothing with it")
+        if args.json:
+            print(json.dumps([{"name": k, "title": title} for k, (title, _) in STUDIES.items()], indent=1))
+        else:
+            for k, (title, _) in STUDIES.items():
+                print(f"{k:18s} {title}")
         return 0
     names = _names(args.only)
+    if args.out is None:
+        args.out = DEFAULT_OUT
     if not args.out.strip():
         raise InputError("--out must name a directory, got an empty string")
     out = check_output_dir("--out", pathlib.Path(args.out))  # before any study runs: a typo costs nothing

@@ -5,11 +5,12 @@ Usage::
     flapopt stage design [--axis {primary,secondary,both}] [--method {loopshape,convex}]
                          [--config FILE.toml] [--report FILE.html] [--json]
 
-Bad configuration (a missing, non-UTF-8 or non-TOML file, an unknown key, a value outside its
-range, an unknown motor/gear/drive name, impossible targets) raises
-:class:`flapopt.errors.InputError`, which the CLI prints as one line with exit status 2. The
-``--report`` path is checked before the design runs. A numerical failure of the design on
-allowed input is a runtime fault: one line, exit status 1.
+Bad configuration (a missing, non-regular, non-UTF-8 or non-TOML file, a duplicate key, NaN, an
+unknown key, a value outside its range, an unknown motor/gear/drive name, impossible targets)
+raises :class:`flapopt.errors.InputError`, which the CLI prints as one line with exit status 2.
+The ``--report`` path is checked before the design runs and written whole or not at all (a
+device such as ``/dev/stdout`` written through; :mod:`flapopt.outputs`). A numerical failure of
+the design on allowed input, or a full disk, is a runtime fault: one line, exit status 1.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ import sys
 
 import numpy as np
 
-from flapopt.errors import ComputeError, InputError, check_input_file, check_output_file, naming_path
+from flapopt.errors import ComputeError, InputError
+from flapopt.outputs import check_output_target, write_text_output
 
 
 def register(subparsers) -> None:
@@ -59,18 +61,12 @@ def _no_subcommand(args) -> int:
 
 
 def run_design(args) -> int:
-    from flapopt.stage import evaluate, params, report
+    from flapopt.stage import params
 
-    if args.config is not None:
-        check_input_file("--config", args.config)
-        try:
-            cfg = params.load_config(args.config)
-        except InputError as exc:
-            raise InputError(f"--config {exc}") from exc
-    else:
-        cfg = params.load_config(None)
-    if args.report:
-        check_output_file("--report", args.report)
+    cfg = params.load_config(args.config, name="--config")  # every message names --config and the file
+    if args.report is not None:
+        check_output_target("--report", args.report)  # before the design runs: a typo costs nothing
+    from flapopt.stage import evaluate, report  # the heavy imports only once the input is known good
     axes = ("primary", "secondary") if args.axis == "both" else (args.axis,)
     reports = []
     for name in axes:
@@ -80,9 +76,8 @@ def run_design(args) -> int:
             raise InputError(f"{name} axis: {exc}") from exc
         except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:  # allowed input, failed numerics
             raise ComputeError(f"{name} axis: the design failed numerically ({type(exc).__name__}: {exc})") from exc
-    if args.report:
-        with naming_path(args.report):  # an OSError here (disk full): one line via the CLI, exit 1
-            report.write(reports, args.report)
+    if args.report is not None:  # whole or not at all; a device or FIFO written through (flapopt.outputs)
+        write_text_output("--report", args.report, report.render(reports))
     summary = {r.axis.name: r.summary() for r in reports}
     if args.json:
         sys.stdout.write(json.dumps(_clean(summary), indent=2, allow_nan=False) + "\n")

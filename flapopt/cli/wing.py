@@ -47,8 +47,10 @@ def _check(args) -> None:
         raise InputError(f"--modes must be between 1 and 30, got {args.modes}")
     if args.mesh_size_mm is not None and not (math.isfinite(args.mesh_size_mm) and args.mesh_size_mm > 0):
         raise InputError(f"--mesh-size-mm must be a finite number > 0, got {args.mesh_size_mm!r}")
-    if args.figure is not None and not args.figure.lower().endswith(".png"):
-        raise InputError(f"--figure must name a .png file, got {args.figure!r}")
+    if args.figure is not None:
+        from flapopt.cli._script import check_png_target
+
+        check_png_target("--figure", args.figure)  # before the FE work: a typo costs nothing
 
 
 def summary(defn, res) -> dict:
@@ -84,12 +86,18 @@ def summary(defn, res) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    from flapopt.fem.wing_modes import wing_modes
+    from flapopt.fem.wing_modes import check_mesh_size, wing_modes
     from flapopt.model.wing_file import load_wing_definition
 
     defn = load_wing_definition(args.file)
-    res = wing_modes(defn, n_modes=args.modes,
-                     mesh_size=None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3)
+    h = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
+    check_mesh_size(defn, h, "--mesh-size-mm")  # element count, before any meshing
+    try:
+        res = wing_modes(defn, n_modes=args.modes, mesh_size=h)
+    except InputError as exc:  # the library names n_modes; say which option to change
+        if str(exc).startswith("n_modes"):
+            raise InputError(f"--modes {args.modes}: {exc}; lower --modes or refine --mesh-size-mm") from None
+        raise
     out = summary(defn, res)
     out["file"] = args.file
     if args.figure:
@@ -123,13 +131,12 @@ def plot_modes(defn, res, path: str) -> None:
     """Mode shapes φ_k over the planform, nodal lines, the strut and point masses (PNG)."""
     import matplotlib.pyplot as plt
 
+    from flapopt.cli._script import write_png
     from flapopt.plotting.modes import mode_shape_figure
 
     fig = mode_shape_figure(res, strut=defn.strut_curve() if defn.strut is not None else None,
                             point_masses=defn.point_masses, title=defn.name)
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as exc:
-        raise InputError(f"--figure: cannot write {path!r} ({exc.strerror or exc})") from None
+    try:  # whole or not at all, a device written through; a full disk: one line naming it, exit 1
+        write_png("--figure", fig, path)
     finally:
         plt.close(fig)

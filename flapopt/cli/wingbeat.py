@@ -143,7 +143,10 @@ def _wing(args: argparse.Namespace, insect, f_hz: float):
     if args.natural_frequency_hz is not None and args.wing is None:
         _check_ratio(args.natural_frequency_hz, f_hz, "")
         if wing.modes is None:  # the preset's own FE modes (its definition file), never another insect's
-            from flapopt.fem.wing_modes import preset_modal_data
+            from flapopt.fem.wing_modes import check_mesh_size, preset_modal_data
+            from flapopt.model.presets import preset_definition
+
+            check_mesh_size(preset_definition(args.preset), _mesh(args), "--mesh-size-mm")
 
             modes = preset_modal_data(args.preset, n_modes=args.modes or 1,
                                       natural_frequency_hz=args.natural_frequency_hz,
@@ -182,18 +185,16 @@ def _wing(args: argparse.Namespace, insect, f_hz: float):
 
 def _wing_file_insect(args: argparse.Namespace):
     """The Insect of ``--wing FILE``: its flier and its own FE modes (``wing_insect``)."""
-    from flapopt.errors import check_input_file
-    from flapopt.fem.wing_modes import wing_insect
+    from flapopt.cli._script import load_wing_file
+    from flapopt.fem.wing_modes import check_mesh_size, wing_insect
 
-    path = check_input_file("--wing", args.wing)
+    defn = load_wing_file("--wing", args.wing)
     if args.natural_frequency_hz is not None:
-        f = args.frequency_hz
-        if f is None:
-            from flapopt.model.wing_file import load_wing_definition
-
-            f = _load(path, load_wing_definition).flier.frequency
+        f = args.frequency_hz if args.frequency_hz is not None else defn.flier.frequency
         _check_ratio(args.natural_frequency_hz, f, "")
-    return _load(path, lambda p: wing_insect(p, rigid=args.rigid, n_modes=args.modes or 1,
+    if not args.rigid:
+        check_mesh_size(defn, _mesh(args), "--mesh-size-mm")  # element count, before any meshing
+    return _load(defn, lambda d: wing_insect(d, rigid=args.rigid, n_modes=args.modes or 1,
                                              natural_frequency_hz=args.natural_frequency_hz,
                                              damping_ratio=args.damping_ratio, mesh_size=_mesh(args)))
 

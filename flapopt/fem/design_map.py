@@ -53,8 +53,14 @@ import scipy.sparse
 
 from flapopt.cache import cache_root
 from flapopt.errors import InputError
-from flapopt.fem.wing_modes import CACHE_VERSION, default_mesh_size, principal_strain_magnitude, scales, wing_fe
-from flapopt.model.wing_definition import WingDefinition, section_properties
+from flapopt.fem.wing_modes import (
+    CACHE_VERSION,
+    check_mesh_size,
+    principal_strain_magnitude,
+    scales,
+    wing_fe,
+)
+from flapopt.model.wing_definition import WingDefinition, check_thin_membrane, section_properties
 
 MEMBRANE_VARIABLES = ("membrane_thickness", "membrane_youngs_modulus", "membrane_density")
 SECTION_VARIABLES = {"circular": ("strut_diameter",), "tube": ("strut_diameter", "strut_wall"),
@@ -141,6 +147,9 @@ class DesignBox:
             if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
                 raise InputError(f"design box: {k} needs finite 0 < lo <= hi ({UNITS[k]}), got ({lo!r}, {hi!r})")
             out[k] = (lo, hi)
+        if "membrane_thickness" in self.bounds:  # the thin-plate limit holds over the whole box
+            check_thin_membrane(defn, "design box: membrane_thickness upper bound",
+                                thickness=out["membrane_thickness"][1])
         return out
 
 
@@ -410,7 +419,7 @@ def build_design_map(defn: WingDefinition, box: DesignBox | dict | None = None, 
     box = box or DesignBox.around(defn)
     if isinstance(n_modes, bool) or int(n_modes) != n_modes or not 1 <= n_modes <= 12:
         raise InputError(f"n_modes must be an integer in [1, 12], got {n_modes!r}")
-    h = default_mesh_size(defn) if mesh_size is None else float(mesh_size)
+    h = check_mesh_size(defn, mesh_size)  # size and element count, before any FE work
     full = box.full(defn)
     for corner in (0, 1):  # the extreme struts must fit in the planform and be valid sections
         definition_at(defn, {k: v[corner] for k, v in full.items()})

@@ -35,7 +35,11 @@ CSV (one file)
 
 Malformed input raises :class:`InputError` naming the file, the line (or NPZ key) and the
 problem: missing, empty, unreadable or non-UTF-8 files (a non-UTF-8 byte is tolerated in comment
-lines only); missing, duplicated or unknown columns; node count or label mismatch; duplicated
+lines only; a UTF-16 file is refused), a FIFO or a device given as a file (read through
+:mod:`flapopt.inputs`: refused before reading, never a hang); in NPZ and CSV files a nodal mass
+that is not > 0 (they give the mass itself; ABAQUS's ``RF3`` is a reaction whose absolute value
+is taken); any |value| above :data:`MAX_MAGNITUDE`, checked before any arithmetic;
+missing, duplicated or unknown columns; node count or label mismatch; duplicated
 node labels; non-numeric fields; NaN or infinite values; a gap in the mode numbering
 (``Mode1.txt``, ``Mode3.txt`` without ``Mode2.txt``, or ``phi_1, phi_3``); a frequency count
 that does not match the mode count; non-positive natural frequencies; negative damping ratios;
@@ -48,6 +52,7 @@ dtypes and shapes that do not fit together.
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 import os
 import re
@@ -56,13 +61,27 @@ from pathlib import Path
 import numpy as np
 
 from flapopt.errors import InputError
+from flapopt.inputs import read_input_bytes, strip_bom
 from flapopt.model.wing import ModalData, rotate_90
+from flapopt.outputs import write_output, write_text_output
 
 __all__ = ["ImportedModes", "read_abaqus_exports", "write_abaqus_exports", "read_npz", "write_npz",
            "read_csv", "write_csv", "DEFAULT_COLUMNS"]
 
 DEFAULT_COLUMNS = {"w": 2, "eps_x": 4, "eps_y": 5, "gamma_xy": 6}
 """1-based columns of the ``ModeK.txt`` files (the Matlab script's indices)."""
+
+MAX_MAGNITUDE = 1e100
+"""Largest |value| read from an FE export (coordinates, masses, mode shapes, strains, after the
+scales). Checked before any arithmetic: the mass-normalisation check forms Σ φ² dm, which for
+values below this stays finite for up to 10⁶ nodes (10²⁰⁰ · 10¹⁰⁰ · 10⁶ < 1.8 · 10³⁰⁸) instead of
+overflowing with a numpy warning; no FE model in SI units comes near it."""
+
+SCALE_RANGE = (1e-30, 1e30)
+"""Allowed ``length_scale`` and ``mass_scale`` (a unit conversion, not a computation)."""
+
+MAX_NPZ_BYTES = 512 * 1024 * 1024
+"""Largest NPZ archive read (it is read into memory whole; 10⁵ nodes × 20 modes with strains ≈ 65 MB)."""
 
 _SPLIT = re.compile(r"[,\s]+")
 _META = re.compile(r"#\s*(natural_frequency_hz|damping_ratio)\s*:\s*(.*)$")
@@ -167,23 +186,20 @@ class ImportedModes:
 def _check_file(path: Path) -> None:
     if path.is_dir():
         raise InputError(f"{path}: is a directory, not a file")
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise InputError(f"{path}: file not found")
 
 
 def _text_lines(path: Path):
-    """(1-based line number, text) of a text file.
+    """(1-based line number, text) of a text file, read under the rules of :mod:`flapopt.inputs`.
 
-    Decoded as UTF-8 line by line (a BOM is dropped), so a Latin-1 degree sign in a comment line
-    does no harm while one in a data line is reported with its line, not misread.
+    Only a regular file is read (a FIFO or a device is refused before reading); a UTF-16/32
+    byte-order mark is refused, a UTF-8 one dropped. Decoded as UTF-8 line by line, so a Latin-1
+    degree sign in a comment line does no harm while one in a data line is reported with its line,
+    not misread.
     """
     _check_file(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from exc
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
+    data = strip_bom(str(path), read_input_bytes("FE export", path))
     for ln, raw in enumerate(data.splitlines(), start=1):
         try:
             yield ln, raw.decode("utf-8")
@@ -213,6 +229,9 @@ def _read_table(path: Path, min_cols: int) -> tuple[np.ndarray, np.ndarray]:
             raise InputError(f"{path}, line {ln}: non-numeric field {_short(bad)}") from None
         if not all(math.isfinite(v) for v in vals):
             raise InputError(f"{path}, line {ln}: NaN or infinite value")
+        big = next((v for v in vals if abs(v) > MAX_MAGNITUDE), None)
+        if big is not None:
+            raise InputError(f"{path}, line {ln}: value {big:g} is out of range (|value| <= {MAX_MAGNITUDE:g})")
         if ncol is None:
             ncol = len(vals)
             if ncol < min_cols:
@@ -269,12 +288,40 @@ def _align(ref_path: Path, ref: np.ndarray, path: Path, lab: np.ndarray, lines: 
     return np.array([pos[int(v)] for v in ref])
 
 
+def _check_magnitudes(source: str, out: ImportedModes) -> None:
+    """Refuse any |value| > :data:`MAX_MAGNITUDE` before the checks below multiply them."""
+    arrays = {"node coordinates": out.points, "nodal masses": out.nodal_mass, "mode shapes": out.nodal_shape,
+              "modal strains": out.nodal_strain}
+    for what, v in arrays.items():
+        if v is None or v.size == 0:
+            continue
+        peak = float(np.max(np.abs(v)))  # max and abs never overflow
+        if not peak <= MAX_MAGNITUDE:
+            raise InputError(f"{source}: {what} reach |value| = {peak:g}, out of range (at most {MAX_MAGNITUDE:g} "
+                             "in SI units); check the units and the length_scale / mass_scale")
+
+
+def _check_positive_masses(source: str, dm: np.ndarray, where) -> None:
+    """NPZ and CSV give the nodal mass itself (not a reaction force): every one must be > 0.
+
+    ``where(i)`` names the i-th node (its line or array entry) in the message.
+    """
+    if not np.any(dm):
+        raise InputError(f"{source}: the nodal masses are all zero (total mass must be > 0)")
+    bad = np.nonzero(~(dm > 0))[0]
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(f"{source}{where(i)}: nodal mass {float(dm[i]):g} kg is not > 0 ({bad.size} of {dm.size} "
+                         "nodes); every node of the FE model carries a positive mass")
+
+
 def _check_modes(source: str, out: ImportedModes, tol: float | None) -> ImportedModes:
     """Checks every reader makes on what it read (see the module notes); returns ``out``."""
     if out.n_modes < 1:
         raise InputError(f"{source}: no modes")
     if out.nodal_mass.size < 1:
         raise InputError(f"{source}: no nodes")
+    _check_magnitudes(source, out)
     w = out.natural_frequency
     if np.any(w <= 0):
         k = int(np.argmax(w <= 0))
@@ -347,6 +394,9 @@ def read_abaqus_exports(directory, *, natural_frequency_hz=None, n_modes: int | 
     for name, v in (("length_scale", length_scale), ("mass_scale", mass_scale)):
         if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
             raise InputError(f"{name} must be a finite number > 0, got {v!r}")
+        if not SCALE_RANGE[0] <= v <= SCALE_RANGE[1]:
+            raise InputError(f"{name} must lie in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}] (a unit conversion), "
+                             f"got {v!r}")
     _check_tolerance(normalisation_tolerance)
     if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, int | np.integer)
                                 or n_modes < 1):
@@ -378,7 +428,7 @@ def read_abaqus_exports(directory, *, natural_frequency_hz=None, n_modes: int | 
         raise InputError(f"{d}: some mode files carry strains and some do not")
     if natural_frequency_hz is None:
         fpath = d / "Frequencies.txt"
-        if not fpath.is_file():
+        if not os.path.lexists(fpath):  # a FIFO or device of that name is refused by the reader, not skipped
             raise InputError(f"{d}: give natural_frequency_hz or a Frequencies.txt (one value in Hz per line)")
         ft, fl = _read_table(fpath, 1)
         f = ft[:, -1]
@@ -424,7 +474,9 @@ def _columns(columns) -> dict:
 
 def _count_mode_files(d: Path) -> int:
     """Number of consecutive ``ModeK.txt`` from K = 1; a gap in the numbering is an error."""
-    numbers = sorted(int(m.group(1)) for f in d.iterdir() if (m := _MODE_FILE.match(f.name)) and f.is_file())
+    # every entry of that name counts: a FIFO or a directory called Mode2.txt is refused by the reader
+    # instead of silently ending the mode list at Mode1.txt
+    numbers = sorted(int(m.group(1)) for f in d.iterdir() if (m := _MODE_FILE.match(f.name)))
     n = 0
     while n + 1 in numbers:
         n += 1
@@ -455,23 +507,23 @@ def write_abaqus_exports(directory, modes, *, include_strains: bool = True) -> P
     strains = None
     if include_strains:
         strains = modes.nodal_strains() if hasattr(modes, "nodal_strains") else modes.nodal_strain
-    with open(d / "Wing_Geometry.txt", "w") as fh:
-        for lab, (x, y) in zip(labels, modes.points, strict=True):
-            fh.write(f"{int(lab)}, {_fmt(x)}, {_fmt(y)}, 0.\n")
-    with open(d / "Nodal_Mass.txt", "w") as fh:
-        for lab, m in zip(labels, modes.nodal_mass, strict=True):
-            fh.write(f"{int(lab)} {_fmt(-m)}\n")  # a reaction to a downward load is negative
+    files = {"Wing_Geometry.txt": "".join(f"{int(lab)}, {_fmt(x)}, {_fmt(y)}, 0.\n"
+                                          for lab, (x, y) in zip(labels, modes.points, strict=True)),
+             # a reaction to a downward load is negative
+             "Nodal_Mass.txt": "".join(f"{int(lab)} {_fmt(-m)}\n"
+                                       for lab, m in zip(labels, modes.nodal_mass, strict=True))}
     for k in range(modes.n_modes):
-        with open(d / f"Mode{k + 1}.txt", "w") as fh:
-            for i, lab in enumerate(labels):
-                w = modes.nodal_shape[i, k]
-                row = [str(int(lab)), _fmt(w)]
-                if strains is not None:
-                    row += [_fmt(abs(w))] + [_fmt(v) for v in strains[k, i]]
-                fh.write(" ".join(row) + "\n")
-    with open(d / "Frequencies.txt", "w") as fh:
-        for w in modes.natural_frequency:
-            fh.write(_fmt(w / (2.0 * math.pi)) + "\n")
+        rows = []
+        for i, lab in enumerate(labels):
+            w = modes.nodal_shape[i, k]
+            row = [str(int(lab)), _fmt(w)]
+            if strains is not None:
+                row += [_fmt(abs(w))] + [_fmt(v) for v in strains[k, i]]
+            rows.append(" ".join(row) + "\n")
+        files[f"Mode{k + 1}.txt"] = "".join(rows)
+    files["Frequencies.txt"] = "".join(_fmt(w / (2.0 * math.pi)) + "\n" for w in modes.natural_frequency)
+    for name, text in files.items():  # each whole or not at all (flapopt.outputs)
+        write_text_output("FE export", d / name, text)
     return d
 
 
@@ -488,7 +540,12 @@ def write_npz(path, modes) -> Path:
         data["nodal_strain"] = strains
     if getattr(modes, "node_labels", None) is not None:
         data["node_labels"] = modes.node_labels
-    np.savez(path, **data)
+
+    def write(target: Path) -> None:
+        with open(target, "wb") as fh:  # a file object: numpy.savez would append ".npz" to a temporary name
+            np.savez(fh, **data)
+
+    write_output("NPZ file", path, write)
     return Path(path)
 
 
@@ -497,8 +554,9 @@ def read_npz(path, *, normalisation_tolerance: float | None = 0.5) -> ImportedMo
     p = Path(path)
     _check_file(p)
     _check_tolerance(normalisation_tolerance)
+    data = read_input_bytes("NPZ file", p, max_bytes=MAX_NPZ_BYTES)  # a regular file only, size bounded
     try:
-        z = np.load(p, allow_pickle=False)
+        z = np.load(io.BytesIO(data), allow_pickle=False)
     except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
         raise InputError(f"{p}: not a readable .npz file ({type(exc).__name__}: {exc})") from exc
     if not isinstance(z, np.lib.npyio.NpzFile):
@@ -556,7 +614,8 @@ def _npz_modes(p: Path, z, tol) -> ImportedModes:
     names = get("labels", (n,), required=False, kinds="U")
     names = [] if names is None else [str(v) for v in names.tolist()]
     zeta = get("damping_ratio", (n,), required=False)
-    out = ImportedModes(node_labels=lab, points=xy, nodal_mass=np.abs(dm), nodal_shape=phi, natural_frequency=w,
+    _check_positive_masses(str(p), dm, lambda i: f", key 'nodal_mass_kg', entry {i}")
+    out = ImportedModes(node_labels=lab, points=xy, nodal_mass=dm, nodal_shape=phi, natural_frequency=w,
                         nodal_strain=eps, damping_ratio=zeta, labels=tuple(names) if any(names) else (),
                         source=str(p))
     return _check_modes(str(p), out, tol)
@@ -571,17 +630,16 @@ def write_csv(path, modes) -> Path:
     head = ["node", "x_m", "y_m", "nodal_mass_kg"] + [f"phi_{k + 1}" for k in range(n)]
     if strains is not None:
         head += [f"{c}_{k + 1}" for k in range(n) for c in ("eps_x", "eps_y", "gamma_xy")]
-    with open(path, "w") as fh:
-        fh.write("# flapopt modal data, SI units; phi in 1/sqrt(kg), strains in 1/(sqrt(kg) m)\n")
-        freqs = ", ".join(_fmt(w / (2 * math.pi)) for w in modes.natural_frequency)
-        fh.write(f"# natural_frequency_hz: {freqs}\n")
-        fh.write(",".join(head) + "\n")
-        for i, lab in enumerate(labels):
-            row = [str(int(lab)), _fmt(modes.points[i, 0]), _fmt(modes.points[i, 1]), _fmt(modes.nodal_mass[i])]
-            row += [_fmt(v) for v in modes.nodal_shape[i]]
-            if strains is not None:
-                row += [_fmt(v) for k in range(n) for v in strains[k, i]]
-            fh.write(",".join(row) + "\n")
+    freqs = ", ".join(_fmt(w / (2 * math.pi)) for w in modes.natural_frequency)
+    lines = ["# flapopt modal data, SI units; phi in 1/sqrt(kg), strains in 1/(sqrt(kg) m)",
+             f"# natural_frequency_hz: {freqs}", ",".join(head)]
+    for i, lab in enumerate(labels):
+        row = [str(int(lab)), _fmt(modes.points[i, 0]), _fmt(modes.points[i, 1]), _fmt(modes.nodal_mass[i])]
+        row += [_fmt(v) for v in modes.nodal_shape[i]]
+        if strains is not None:
+            row += [_fmt(v) for k in range(n) for v in strains[k, i]]
+        lines.append(",".join(row))
+    write_text_output("CSV file", path, "\n".join(lines) + "\n")
     return Path(path)
 
 
@@ -625,6 +683,10 @@ def read_csv(path, *, normalisation_tolerance: float | None = 0.5) -> ImportedMo
         if not all(math.isfinite(v) for v in vals):
             col = header[next(i for i, v in enumerate(vals) if not math.isfinite(v))]
             raise InputError(f"{p}, line {ln}: NaN or infinite value in column {col!r}")
+        big = next((i for i, v in enumerate(vals) if abs(v) > MAX_MAGNITUDE), None)
+        if big is not None:
+            raise InputError(f"{p}, line {ln}: value {vals[big]:g} in column {header[big]!r} is out of range "
+                             f"(|value| <= {MAX_MAGNITUDE:g})")
         rows.append(vals)
         lines.append(ln)
     if header is None or not rows:
@@ -652,8 +714,10 @@ def read_csv(path, *, normalisation_tolerance: float | None = 0.5) -> ImportedMo
     zeta = meta.get("damping_ratio")
     if zeta is not None and zeta.size != n:
         raise InputError(f"{p}: {zeta.size} damping ratios for {n} modes")
+    dm = tab[:, col["nodal_mass_kg"]]
+    _check_positive_masses(str(p), dm, lambda i: f", line {lines[i]}")
     out = ImportedModes(node_labels=lab, points=tab[:, [col["x_m"], col["y_m"]]],
-                        nodal_mass=np.abs(tab[:, col["nodal_mass_kg"]]),
+                        nodal_mass=dm,
                         nodal_shape=tab[:, [col[f"phi_{k + 1}"] for k in range(n)]],
                         natural_frequency=2 * math.pi * f, nodal_strain=eps, damping_ratio=zeta, source=str(p))
     return _check_modes(str(p), out, normalisation_tolerance)

@@ -15,6 +15,39 @@ from scipy.spatial import Delaunay
 from flapopt.errors import InputError, check_choice, check_positive
 from flapopt.model.wing import ChordDistribution, Planform
 
+MAX_ELEMENTS = 20_000
+"""Most triangles any plate or wing FE mesh may have, checked on the estimate of
+:func:`estimated_elements` before meshing: 20 000 Argyris triangles take ≈ 2 GB and ≈ 40 s (the
+default mesh, h = min(span, chord)/12, has ≈ 550 on the seed's wing). ``flapopt modes``, wing
+files (``--mesh-size-mm`` of ``wing show``, ``hover``, ``wingbeat``, ``problems/wing_design.py``)
+and the library (:func:`mesh_polygon`, :func:`flapopt.fem.plate.modal_analysis` with ``refine``)
+share it."""
+
+
+def estimated_elements(area: float, h: float, refine: int = 0) -> float:
+    """Triangles of mesh size ``h`` on ``area`` (m², m): 4 A / (√3 h²), × 4 per uniform refinement.
+
+    The area of an equilateral triangle of side h is √3 h²/4; the mesher's count is within a few
+    per cent. Computed from √A / h so that extreme inputs give a large finite number or ``inf``,
+    never an overflow warning or NaN.
+    """
+    ratio = math.sqrt(max(float(area), 0.0)) / float(h)
+    return 4.0 * ratio * ratio / math.sqrt(3.0) * 4.0 ** int(refine)
+
+
+def check_mesh_elements(name: str, area: float, h: float, *, refine: int = 0) -> None:
+    """Refuse a mesh of more than :data:`MAX_ELEMENTS` estimated triangles, before any allocation.
+
+    ``name`` is what sets the mesh size (``"--mesh-size-mm"``); the message gives the size asked
+    for, the estimated count and the smallest mesh size allowed, in mm.
+    """
+    n = estimated_elements(area, h, refine)
+    if n > MAX_ELEMENTS:
+        h_min = h * math.sqrt(n / MAX_ELEMENTS)
+        what = f"{h * 1e3:g} mm" + (f" refined {int(refine)} times" if refine else "")
+        raise InputError(f"{name} {what} would mesh the {area * 1e6:.4g} mm^2 wing with ≈ {n:.3g} triangles, more "
+                         f"than the {MAX_ELEMENTS} allowed (≈ 2 GB); use a mesh size >= {h_min * 1e3:.3g} mm")
+
 
 # ---------------------------------------------------------------------------------------------
 # Planforms and meshing
@@ -191,6 +224,7 @@ def mesh_polygon(pieces: list[np.ndarray], h: float, *,
     """
     check_positive("mesh size h", h, allow_symbolic=False)
     outline = np.vstack([p[:-1] for p in pieces])
+    check_mesh_elements("mesh size h", abs(_polygon_area(outline)), h)  # before the lattice is allocated
     samples = [_resample(p, h) for p in pieces]
     bnd = np.vstack(samples)
     corner = np.zeros(len(bnd), dtype=bool)

@@ -64,14 +64,17 @@ from skfem.helpers import dd, ddot, trace
 
 from flapopt.errors import InputError, check_choice, check_positive, check_range
 from flapopt.fem.mesh import (
+    MAX_ELEMENTS,
     _inside,
+    _polygon_area,
+    check_mesh_elements,
     mesh_planform,
     mesh_polygon,
     planform_outline,
     rectangle_planform,
     triangle_planform,
 )
-from flapopt.model.wing import MassProperties, ModalData, Planform, rotate_90
+from flapopt.model.wing import MassProperties, ModalData, Planform, check_thin_plate, rotate_90
 
 __all__ = [
     "PlateModes",
@@ -423,6 +426,13 @@ def modal_analysis(planform: Planform | np.ndarray, *, thickness: Field, density
     Returns
     -------
     PlateModes
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        Before any meshing: a plate thicker than the thin-plate limit
+        (:func:`flapopt.model.wing.check_thin_plate`, as ``flapopt modes`` and wing files), a mesh of
+        more than :data:`flapopt.fem.mesh.MAX_ELEMENTS` estimated triangles (``refine`` included).
     """
     check_choice("element", element, ELEMENTS)
     check_positive("youngs_modulus", youngs_modulus, allow_symbolic=False)
@@ -448,16 +458,27 @@ def modal_analysis(planform: Planform | np.ndarray, *, thickness: Field, density
         region = np.asarray(clamp, dtype=float)
         if region.ndim != 2 or region.shape[1] != 2 or len(region) < 3 or not np.all(np.isfinite(region)):
             raise InputError(f"clamp must be 'root' or a polygon of shape (q >= 3, 2) in m, got {region.shape}")
+    if isinstance(refine, bool) or int(refine) != refine or not 0 <= refine <= 8:
+        raise InputError(f"refine must be an integer in [0, 8], got {refine!r}")
+    if not callable(thickness):  # the thin-plate limit, the same check as flapopt modes and wing files
+        check_thin_plate("thickness", float(thickness), span, cmax)
     if mesh is None:
         h = mesh_size if mesh_size is not None else min(span, cmax) / 12.0
         check_positive("mesh_size", h, allow_symbolic=False)
         if h > 0.5 * min(span, cmax):
             raise InputError(f"mesh_size {h:g} m is too coarse for a {span:g} x {cmax:g} m wing")
+        area = planform.area if isinstance(planform, Planform) else abs(_polygon_area(np.asarray(planform, float)))
+        check_mesh_elements("mesh_size", area, h, refine=int(refine))  # before any allocation
         pts, tri = mesh_planform(planform, h, lines=None if region is None else [region])
     else:
         pts, tri = (np.asarray(v) for v in mesh)
         if pts.ndim != 2 or pts.shape[1] != 2 or tri.ndim != 2 or tri.shape[1] != 3:
             raise InputError("mesh must be (points (N, 2), triangles (M, 3))")
+        if tri.shape[0] * 4 ** int(refine) > MAX_ELEMENTS:
+            raise InputError(f"mesh: {tri.shape[0]} triangles refined {int(refine)} times is more than the "
+                             f"{MAX_ELEMENTS} allowed (≈ 2 GB)")
+    if callable(thickness):  # a distribution: its largest value on the mesh nodes
+        check_thin_plate("thickness", float(np.max(_eval_field(thickness, pts[:, 0], pts[:, 1]))), span, cmax)
     m = MeshTri(np.ascontiguousarray(pts.T / L), np.ascontiguousarray(tri.T, dtype=np.int64))
     if refine:
         m = m.refined(int(refine))

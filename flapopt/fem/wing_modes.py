@@ -53,13 +53,13 @@ from skfem import Basis, BilinearForm, ElementTriArgyris, ElementTriP1, FacetBas
 from skfem.helpers import dd, ddot, trace
 
 from flapopt.errors import InputError, check_positive
-from flapopt.fem.mesh import _seg_distance, mesh_polygon, planform_outline
+from flapopt.fem.mesh import _seg_distance, check_mesh_elements, mesh_polygon, planform_outline
 from flapopt.fem.plate import _clamp_transform, classify, split_clamped
 from flapopt.model.wing import MassProperties, ModalData, Wing, rotate_90
-from flapopt.model.wing_definition import WingDefinition
+from flapopt.model.wing_definition import WingDefinition, check_thin_membrane, max_chord
 
 __all__ = ["WingFE", "WingModes", "wing_modes", "wing_fe", "elastic_wing", "preset_modal_data", "wing_insect",
-           "default_mesh_size",
+           "default_mesh_size", "check_mesh_size",
            "clear_cache", "principal_strain_magnitude"]
 
 CACHE_VERSION = 1
@@ -565,14 +565,31 @@ def geometry_key(defn: WingDefinition, mesh_size: float) -> tuple:
             float(mesh_size))
 
 
+def check_mesh_size(defn: WingDefinition, mesh_size: float | None, name: str = "mesh_size") -> float:
+    """The mesh size (m) for ``defn``, checked before any meshing; ``name`` is the option that set it.
+
+    Refuses a non-positive size, one coarser than half the smaller of span and largest chord, and
+    one that would give more than :data:`flapopt.fem.mesh.MAX_ELEMENTS` triangles. Also checks the
+    membrane against the thin-plate limit (:func:`flapopt.model.wing.check_thin_plate`), the same
+    check as ``flapopt modes`` and the wing-file loader.
+    """
+    h = default_mesh_size(defn) if mesh_size is None else mesh_size
+    if isinstance(h, bool) or not isinstance(h, int | float | np.floating) or not (math.isfinite(h) and h > 0):
+        raise InputError(f"{name} must be a finite number > 0, got {h!r}")
+    h = float(h)
+    pf = defn.planform
+    cmax = max_chord(pf)
+    if h > 0.5 * min(pf.span, cmax):
+        raise InputError(f"{name} {h * 1e3:g} mm is too coarse for a {pf.span * 1e3:g} x {cmax * 1e3:g} mm wing "
+                         f"(at most half of the smaller, {0.5 * min(pf.span, cmax) * 1e3:g} mm)")
+    check_mesh_elements(name, pf.area, h)
+    check_thin_membrane(defn, f"{defn.name}: membrane thickness")
+    return h
+
+
 def wing_fe(defn: WingDefinition, mesh_size: float | None = None) -> WingFE:
     """The assembled (cached in-process) FE model of the definition's geometry."""
-    h = default_mesh_size(defn) if mesh_size is None else float(mesh_size)
-    check_positive("mesh_size", h, allow_symbolic=False)
-    pf = defn.planform
-    cmax = float(np.max(pf.chord(np.linspace(0.0, pf.span, 401))))
-    if h > 0.5 * min(pf.span, cmax):
-        raise InputError(f"mesh_size {h:g} m is too coarse for a {pf.span:g} x {cmax:g} m wing")
+    h = check_mesh_size(defn, mesh_size)
     key = geometry_key(defn, h)
     if key in _FE_CACHE:
         _FE_CACHE.move_to_end(key)
@@ -602,7 +619,7 @@ def wing_modes(defn: WingDefinition, *, n_modes: int = 4, mesh_size: float | Non
     """
     if isinstance(n_modes, bool) or int(n_modes) != n_modes or n_modes < 1:
         raise InputError(f"n_modes must be a positive integer, got {n_modes!r}")
-    h = default_mesh_size(defn) if mesh_size is None else float(mesh_size)
+    h = check_mesh_size(defn, mesh_size)  # also for cache=False, which assembles directly
     key = (CACHE_VERSION, defn.digest(), int(n_modes), h)
     if cache and key in _MODES_CACHE:
         _MODES_CACHE.move_to_end(key)

@@ -30,6 +30,36 @@ from scipy import integrate, special
 
 from flapopt.errors import InputError, check_finite, check_positive
 
+THIN_PLATE_RATIO = 0.1
+"""Largest membrane thickness / min(span, largest chord): Kirchhoff thin-plate theory (Eq. 2.8)
+needs t ≪ the in-plane size; beyond a tenth shear deformation and rotary inertia matter and the
+plate's frequencies are too high. Every path that builds a plate checks it with
+:func:`check_thin_plate` (``flapopt modes``, wing files, the FE of a definition, design boxes)."""
+
+
+def check_thin_plate(name: str, thickness: float, span: float, chord: float) -> None:
+    """Refuse a plate thicker than :data:`THIN_PLATE_RATIO` × min(span, chord) (all in m).
+
+    Parameters
+    ----------
+    name : str
+        What sets the thickness, for the message (``"--thickness-um"``, ``"wing.toml:membrane.thickness_um"``).
+    thickness : float
+        The largest thickness of the plate (m), distributions included.
+    span, chord : float
+        Span and largest chord (m).
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        Naming ``name``, the thickness asked for and the largest allowed (µm).
+    """
+    limit = THIN_PLATE_RATIO * min(float(span), float(chord))
+    if not float(thickness) <= limit:
+        raise InputError(f"{name}: a {thickness * 1e6:.6g} um plate is not thin on a {span * 1e3:.4g} x "
+                         f"{chord * 1e3:.4g} mm wing (span x largest chord); Kirchhoff plate theory needs at most "
+                         f"{THIN_PLATE_RATIO:g} x min(span, chord) = {limit * 1e6:.6g} um")
+
 
 class Planform:
     """Base class of wing planforms: the contract every planform follows.

@@ -30,7 +30,12 @@ from scipy import integrate
 from flapopt.errors import InputError
 from flapopt.model.aero import AeroCoefficients
 from flapopt.model.materials import Material
-from flapopt.model.wing import MassProperties, Planform, SemiEllipse, Wing
+from flapopt.model.wing import MassProperties, Planform, SemiEllipse, Wing, check_thin_plate
+
+MAX_PLANFORM_STATIONS = 1000
+"""Most stations of a tabulated planform. A digitised outline has tens to a few hundred; the
+mass-property quadrature costs grow with the square of the count (1000 stations: ≈ 20 s, 10⁵ would
+take days), so a larger table is refused before any work (``docs/conventions.md``, *Input files*)."""
 
 SECTIONS = ("circular", "tube", "rectangular")
 CLAMPS = ("root", "root-strip", "polygon")
@@ -89,6 +94,12 @@ class TabulatedPlanform(Planform):
     chord_values: tuple[float, ...]
     x_le_values: tuple[float, ...]
 
+    def __post_init__(self):
+        check_planform_stations("r", len(self.r))
+        if not len(self.r) == len(self.chord_values) == len(self.x_le_values) or len(self.r) < 2:
+            raise InputError(f"a tabulated planform needs r, chord_values and x_le_values of one length >= 2, got "
+                             f"{len(self.r)}, {len(self.chord_values)}, {len(self.x_le_values)}")
+
     @property
     def span(self) -> float:  # type: ignore[override]
         return float(self.r[-1])
@@ -102,6 +113,32 @@ class TabulatedPlanform(Planform):
     def integrate(self, f) -> float:
         """∫_0^R f(r) dr, Gauss–Legendre on each table segment (exact for polynomials ≤ 15 in r)."""
         return _piecewise_gauss(lambda x: np.array([float(f(np.asarray(v))) for v in x]), np.asarray(self.r))
+
+
+def check_planform_stations(name: str, n: int) -> None:
+    """Refuse a planform table of more than :data:`MAX_PLANFORM_STATIONS` stations (``name`` the key)."""
+    if n > MAX_PLANFORM_STATIONS:
+        raise InputError(f"{name}: {n} planform stations, more than the {MAX_PLANFORM_STATIONS} allowed "
+                         "(resample the outline: a few hundred stations describe any wing)")
+
+
+def max_chord(planform: Planform) -> float:
+    """The largest chord (m): exact for tables, sampled at 401 stations otherwise (as the FE's default mesh)."""
+    if isinstance(planform, TabulatedPlanform):
+        return float(max(planform.chord_values))
+    return float(np.max(planform.chord(np.linspace(0.0, planform.span, 401))))
+
+
+def check_thin_membrane(defn: WingDefinition, name: str = "membrane.thickness_um",
+                        thickness: float | None = None) -> None:
+    """The thin-plate limit (:func:`flapopt.model.wing.check_thin_plate`) for a definition's membrane.
+
+    ``thickness`` replaces the reference thickness t₀ (a design value); the distributions'
+    largest factors apply either way.
+    """
+    mem = defn.membrane
+    t = mem.max_thickness if thickness is None else mem.max_thickness * float(thickness) / mem.thickness
+    check_thin_plate(name, t, defn.planform.span, max_chord(defn.planform))
 
 
 def leading_edge_slope(planform: Planform, r) -> np.ndarray:
@@ -148,6 +185,15 @@ class Membrane:
     def shape_at(self, planform: Planform, x, y) -> np.ndarray:
         """t / t₀ (-)."""
         return self.thickness_at(planform, x, y) / self.thickness
+
+    @property
+    def max_thickness(self) -> float:
+        """The largest thickness anywhere (m): t₀ × the largest factors (the tables are piecewise linear)."""
+        t = self.thickness
+        for table in (self.spanwise, self.chordwise):
+            if table is not None:
+                t *= max(table.factor)
+        return float(t)
 
 
 @dataclasses.dataclass(frozen=True)

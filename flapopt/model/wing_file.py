@@ -61,11 +61,11 @@ from __future__ import annotations
 
 import math
 import pathlib
-import tomllib
 
 import numpy as np
 
 from flapopt.errors import InputError
+from flapopt.inputs import loads_toml, read_input_text
 from flapopt.model.aero import AeroCoefficients
 from flapopt.model.materials import Material, in_units, material_from_dict, materials, to_si
 from flapopt.model.wing import SemiEllipse
@@ -80,8 +80,11 @@ from flapopt.model.wing_definition import (
     Strut,
     TabulatedPlanform,
     WingDefinition,
+    check_planform_stations,
+    check_thin_membrane,
     section_properties,
 )
+from flapopt.outputs import write_text_output
 
 FORMAT = 1
 MM, UM, MG = 1e-3, 1e-6, 1e-6
@@ -176,22 +179,26 @@ class _Ctx:
 # ---------------------------------------------------------------------------------------------
 # Reading
 # ---------------------------------------------------------------------------------------------
-def load_wing_definition(path) -> WingDefinition:
-    """Read and validate a wing definition file (TOML)."""
+def load_wing_definition(path, *, name: str = "wing file") -> WingDefinition:
+    """Read and validate a wing definition file (TOML).
+
+    The file is read under the rules of :mod:`flapopt.inputs`: a regular file (a FIFO or a device
+    is refused before anything is read), UTF-8 (a UTF-16 file or a Latin-1 byte is refused naming
+    the line and the byte offset), nesting bounded, no duplicate keys, no ``nan``/``inf``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    name : str
+        What the file is, for the messages that concern the file as a whole ("--wing").
+    """
     p = pathlib.Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read the wing definition ({exc.strerror or exc})") from None
-    return loads_wing_definition(text, source=str(p))
+    return loads_wing_definition(read_input_text(name, p), source=str(p))
 
 
 def loads_wing_definition(text: str, *, source: str = "<string>") -> WingDefinition:
     """Parse and validate a wing definition from TOML text (``source`` names it in errors)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{source}: not valid TOML ({exc})") from None
+    data = loads_toml(source, text)
     return definition_from_dict(data, source=source)
 
 
@@ -241,6 +248,8 @@ def _planform(ctx: _Ctx, d: dict):
                   else 2.0 * ctx.number(d, "mean_chord_mm", "planform") / math.pi, MM)
         xs = to_si(ctx.number(d, "offset_x_mm", "planform", default=0.0), MM)
         return SemiEllipse(R, b, xs)
+    if isinstance(d.get("r_mm"), list):  # before any array is built: the count is the cost
+        check_planform_stations(f"{ctx.source}:planform.r_mm", len(d["r_mm"]))
     r = ctx.array(d, "r_mm", "planform")
     if r.size < 2:
         raise ctx.err("planform.r_mm", "needs at least 2 stations (root and tip)")
@@ -423,6 +432,7 @@ def validate_definition(defn: WingDefinition, *, source: str = "wing definition"
     for i, p in enumerate(defn.point_masses):
         if not _inside_planform(pf, p.x, p.y):
             raise ctx.err(f"point_mass[{i}]", f"({p.x * 1e3:g}, {p.y * 1e3:g}) mm lies outside the planform")
+    check_thin_membrane(defn, f"{source}:membrane.thickness_um")
     if defn.clamp.kind == "root" and float(pf.chord(0.0)) <= 0.0:
         raise ctx.err("clamp.kind", "'root' needs a non-zero root chord; use root-strip or polygon")
     if defn.clamp.kind == "root-strip" and not defn.clamp.depth < R:
@@ -539,11 +549,13 @@ def dumps_wing_definition(defn: WingDefinition) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_wing_definition(defn: WingDefinition, path) -> pathlib.Path:
-    """Write ``defn`` as TOML to ``path``; :func:`load_wing_definition` reads back an equal definition."""
+def write_wing_definition(defn: WingDefinition, path, *, name: str = "wing definition") -> pathlib.Path:
+    """Write ``defn`` as TOML to ``path``; :func:`load_wing_definition` reads back an equal definition.
+
+    Written through :func:`flapopt.outputs.write_text_output`: a regular file whole or not at all
+    (temporary file + rename), a device or FIFO written through. A bad path is an
+    :class:`~flapopt.errors.InputError`; a write error (a full disk) an ``OSError`` naming the path.
+    """
     p = pathlib.Path(path)
-    try:
-        p.write_text(dumps_wing_definition(defn), encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{p}: cannot write the wing definition ({exc.strerror or exc})") from None
+    write_text_output(name, p, dumps_wing_definition(defn))
     return p

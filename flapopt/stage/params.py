@@ -40,10 +40,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from pathlib import Path
 
-from flapopt.errors import InputError, decode_utf8
+from flapopt.errors import InputError
+from flapopt.inputs import load_toml
 
 TWO_PI = 2.0 * math.pi
 
@@ -497,33 +497,22 @@ def validate(config: StageConfig) -> None:
             raise InputError(f"{ax.name}.drive.peak_current_a must be >= continuous_current_a")
 
 
-def load_config(path: str | Path | None) -> StageConfig:
+def load_config(path: str | Path | None, *, name: str = "config file") -> StageConfig:
     """Default configuration, overridden by the TOML file ``path`` (if given).
 
-    Every problem with the file (missing, a directory, unreadable, not UTF-8, not TOML, a bad key
-    or value) raises :class:`InputError` whose message starts with the path.
+    The file is read under the rules of :mod:`flapopt.inputs` (a regular file, UTF-8, nesting
+    bounded, no duplicate keys, no ``nan``/``inf``). Every problem with it (missing, a directory,
+    a FIFO or device, unreadable, not UTF-8, not TOML, a bad key or value) raises
+    :class:`InputError` whose message starts with ``name`` and the path.
     """
     config = default_config()
     if path is None:
         return config
-    p = Path(path)
-    if p.is_dir():
-        raise InputError(f"{str(p)!r} is a directory, not a TOML file")
-    if not p.is_file():
-        raise InputError(f"config file {str(p)!r} not found")
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{str(p)!r}: cannot read ({exc.strerror or exc})") from exc
-    text = decode_utf8(repr(str(p)), raw)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{str(p)!r} is not valid TOML: {exc}") from exc
+    data = load_toml(name, path)
     try:
         return apply_overrides(config, data)
     except InputError as exc:
-        raise InputError(f"{str(p)!r}: {exc}") from exc
+        raise InputError(f"{name} {str(path)!r}: {exc}") from exc
 
 
 def parameter_table(obj) -> list[dict]:

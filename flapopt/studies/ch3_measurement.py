@@ -22,6 +22,8 @@ import pathlib
 import numpy as np
 
 from flapopt.errors import InputError, check_positive
+from flapopt.inputs import read_input_text
+from flapopt.outputs import write_text_output
 
 TABLE_3_1 = {"bridge_voltage_V": 5.0, "gauge_factor": 2.14, "amplifier_gain": 175.0}
 """Table 3.1 strain-gauge settings."""
@@ -81,10 +83,9 @@ def read_strain_log(path, **settings) -> dict[str, np.ndarray]:
         row, fewer than 8 samples or non-increasing time.
     """
     p = pathlib.Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
+    text = read_input_text("strain log", p)  # a regular UTF-8 file only (flapopt.inputs): no FIFO, no device
     header, rows = None, []
-    for i, line in enumerate(p.read_text().splitlines(), start=1):
+    for i, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
@@ -121,7 +122,7 @@ def write_strain_log(path, t, voltage, extra: dict | None = None) -> None:
     lines = ["# flapopt strain log: amplifier output voltage, Table 3.1 settings", ",".join(cols)]
     arr = np.stack(list(cols.values()), 1)
     lines += [",".join(f"{v:.10g}" for v in row) for row in arr]
-    pathlib.Path(path).write_text("\n".join(lines) + "\n")
+    write_text_output("strain log", path, "\n".join(lines) + "\n")  # whole or not at all
 
 
 def process_log(path, drive_hz: float, *, baseline_logs: tuple | None = None, **settings) -> dict:
