@@ -12,6 +12,7 @@ nav:
       - Rotation-stage controller report: stage.md
       - Steering and minimum-time transitions: steering.md
       - Passive pitch and actuator coupling: passive_pitch.md
+      - Free flight (body + two wings): free_flight.md
       - Wing modes from plate FE or ABAQUS: fem.md
       - "Bring your own wing: definitions, modes, design map": wings.md
       - Reproducing the dissertation: reproduction.md
@@ -40,6 +41,7 @@ nav:
       - wings as built: api/wings.md
       - wing co-design: api/wing_design.md
       - steering: api/steering.md
+      - free flight: api/free_flight.md
       - studies: api/studies.md
       - batch: api/batch.md
 plugins:
