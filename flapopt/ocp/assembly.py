@@ -30,10 +30,34 @@ def substitutions(ocp) -> list:
 
 
 def point_symbols(ocp) -> list:
-    """[integrals, boundary values at t₀, at t_f, t₀, t_f]: the symbols a point expression may use
-    besides variables and parameters."""
+    """[integrals, boundary values at t₀, at t_f, t₀, t_f, values at the sample fractions]: the symbols
+    a point expression may use besides variables and parameters."""
     I = ca.vertcat(*[i.symbol for i in ocp.integrals]) if ocp.integrals else ca.SX(0, 1)
-    return [I, ocp.boundary_symbols("t0"), ocp.boundary_symbols("tf"), ocp._t0, ocp._tf]
+    return [I, ocp.boundary_symbols("t0"), ocp.boundary_symbols("tf"), ocp._t0, ocp._tf, ocp.sample_symbols()]
+
+
+def sample_positions(fractions, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """(interval k, fraction within it) of each horizon fraction s ∈ [0, 1]; s = 1 is the end of the last."""
+    pos = np.asarray(fractions, float) * N
+    k = np.minimum(np.floor(pos), N - 1).astype(int)
+    return k, pos - k
+
+
+def sample_values(XK, X, U, scheme, N: int, xs, us, fractions):
+    """(states, controls) at the sample fractions, stacked sample by sample (the order of
+    :meth:`OCP.sample_symbols`), from the interval polynomials: linear in the decision variables."""
+    if not fractions:
+        return ca.MX(0, 1)
+    d = scheme.degree
+    ks, ss = sample_positions(fractions, N)
+    out = []
+    for k, s in zip(ks, ss, strict=True):
+        Ls = ca.DM(scheme.state_basis(np.array([s])).T)  # (d+1, 1)
+        Z = ca.horzcat(XK[:, k], X[:, k * d:(k + 1) * d])
+        out.append(ca.mtimes(Z, Ls) * xs)
+        if U.shape[0]:
+            out.append(ca.mtimes(U[:, k * d:(k + 1) * d], ca.DM(scheme.control_basis(np.array([s])).T)) * us)
+    return ca.vertcat(*out)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -206,7 +230,8 @@ def assemble(layout: Layout, scheme, pieces: Pieces, kernels=None) -> Assembled:
     I_z = ca.vertcat(*[I_lift[lift_pos[k]] if k in lift_pos else ca.MX(0.0) for k in range(nI)]) if nI \
         else ca.MX(0, 1)
     b0, bf = ca.vertcat(x0, u0), ca.vertcat(xf, uf)  # the order of OCP.boundary_symbols
-    zval = ca.vertcat(I_z, b0, bf, t_start, t_start + T)
+    smp = sample_values(XK, X, U, sch, N, L.xs, L.us, L.fractions)
+    zval = ca.vertcat(I_z, b0, bf, t_start, t_start + T, smp)
     s = ca.DM(np.arange(N) + L.grid_offset).T
     zin = ca.repmat(zval, 1, N) if P.path_needs_z else ca.MX(0, N)
     defect, xend, acc, g_int, quad = P.interval.map(N, "serial")(XK[:, :N], X, U, V, ca.repmat(c, 1, N), A[:, :N],
@@ -225,7 +250,7 @@ def assemble(layout: Layout, scheme, pieces: Pieces, kernels=None) -> Assembled:
     for e in L.rows.ends:
         te, xe, ue = at_end[e.label]
         rest.append(P.pointwise(te, xe, ue, v0, c, zarg)[2] if e.kind == "path" else ue[list(e.entries)])
-    pvals = (v0, c, I_z, b0, bf, t_start, t_start + T)
+    pvals = (v0, c, I_z, b0, bf, t_start, t_start + T, smp)
     if P.point_g is not None:
         rest.append(P.point_g(*pvals))
     J_rest = ca.densify(P.objective_rest(*pvals))

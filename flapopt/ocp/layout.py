@@ -374,6 +374,8 @@ class Layout:
         into the objective (they enter only the objective, linearly, with constant coefficients).
     Is : (nA,) array
         Scales of the lifted integrals.
+    fractions : tuple of float
+        Horizon fractions of the point evaluations inside the horizon (:meth:`OCP.at_time`).
     """
 
     N: int
@@ -389,6 +391,7 @@ class Layout:
     lifted: tuple[int, ...]
     inline: tuple[int, ...]
     Is: np.ndarray
+    fractions: tuple[float, ...] = ()
 
     @classmethod
     def build(cls, ocp, N: int, scheme, *, grid_offset: float = 0.0, path_at_ends: bool = True) -> Layout:
@@ -405,7 +408,8 @@ class Layout:
         rows = _rows(ocp, names, N, scheme, nx, nv, len(lifted), path_at_ends)
         Is = _frozen(np.array([ocp.integrals[k].scale for k in lifted]))
         return cls(N, scheme.degree, float(grid_offset), ocp.is_periodic, names, columns, rows,
-                   scales("state"), scales("control"), scales("variable"), lifted, inline, Is)
+                   scales("state"), scales("control"), scales("variable"), lifted, inline, Is,
+                   tuple(ocp.sample_fractions))
 
     @property
     def nx(self) -> int:
@@ -476,5 +480,5 @@ def _summed_directly(ocp, integral) -> bool:
         return False
     coeff = ca.jacobian(J, integral.symbol)
     others = [ocp.symbols("variable"), ocp.t, ocp._t0, ocp._tf, ocp.boundary_symbols("t0"),
-              ocp.boundary_symbols("tf"), *[i.symbol for i in ocp.integrals]]
+              ocp.boundary_symbols("tf"), ocp.sample_symbols(), *[i.symbol for i in ocp.integrals]]
     return not any(s.numel() and ca.depends_on(coeff, s) for s in others)

@@ -161,7 +161,8 @@ class OCP:
         # boundary placeholders: one symbol per state/control at t0 and tf, created on demand
         self._t0, self._tf = ca.SX.sym("t0"), ca.SX.sym("tf")
         self.free_time_name: str | None = None  # the variable that is the horizon (free_time())
-        self._at: dict[tuple[str, str], ca.SX] = {}
+        self._at: dict[tuple, ca.SX] = {}  # (name, "t0" | "tf" | ("s", i)) -> placeholder
+        self._fractions: list[float] = []  # horizon fractions of at_time() / at_fraction()
 
     # ------------------------------------------------------------------------------------
     # declaration
@@ -313,6 +314,60 @@ class OCP:
     def at_tf(self, expr) -> ca.SX:
         """``expr`` evaluated at the end of the horizon."""
         return self._at_end(expr, "tf")
+
+    def at_time(self, expr, t: float) -> ca.SX:
+        """``expr`` at the time ``t`` (s) after the horizon start: a point expression (e.g. a state at
+        a measurement time, for parameter estimation from sampled data).
+
+        Needs a fixed horizon (a number); for a free horizon use :meth:`at_fraction`. The value is
+        the collocation polynomial of the interval that holds ``t`` (the same interpolation as
+        :meth:`Solution.sample`), so it is exact at the interval ends and collocation points.
+        """
+        T = ca.SX(self.T)
+        if not T.is_constant():
+            raise InputError("at_time() needs a fixed horizon (a number); with a free horizon use "
+                             "at_fraction(expr, s), s = t / T in [0, 1]")
+        horizon = float(T)
+        if isinstance(t, bool) or not isinstance(t, int | float | np.floating | np.integer) or \
+                not (math.isfinite(t) and 0.0 <= t <= horizon * (1 + 1e-12)):
+            raise InputError(f"at_time(): t must be a number of seconds in [0, {horizon:g}] (the horizon), got {t!r}")
+        return self.at_fraction(expr, min(float(t) / horizon, 1.0))
+
+    def at_fraction(self, expr, s: float) -> ca.SX:
+        """``expr`` at the fraction ``s`` ∈ [0, 1] of the horizon (t = t₀ + s·T): a point expression;
+        works for free horizons too (see :meth:`at_time`)."""
+        if isinstance(s, bool) or not isinstance(s, int | float | np.floating | np.integer) or \
+                not (math.isfinite(s) and 0.0 <= s <= 1.0):
+            raise InputError(f"at_fraction(): s must be a number in [0, 1] (a fraction of the horizon), got {s!r}")
+        s = float(s)
+        if s not in self._fractions:
+            self._fractions.append(s)
+        i = self._fractions.index(s)
+        e = ca.SX(expr)
+        self._check_symbols(e, "at_time() / at_fraction()")
+        old, new = [self.t], [self._t0 + s * (self._tf - self._t0)]
+        for kind in ("state", "control"):
+            for nm in self._order[kind]:
+                old.append(self._decl[nm].symbol)
+                new.append(self._sample_symbol(nm, i))
+        return ca.substitute([e], old, new)[0]
+
+    @property
+    def sample_fractions(self) -> tuple[float, ...]:
+        """The horizon fractions of :meth:`at_time` / :meth:`at_fraction`, in the order they were asked for."""
+        return tuple(self._fractions)
+
+    def _sample_symbol(self, nm: str, i: int) -> ca.SX:
+        key = (nm, ("s", i))
+        if key not in self._at:
+            self._at[key] = ca.SX.sym(f"{nm}_s{i}", self._decl[nm].size)
+        return self._at[key]
+
+    def sample_symbols(self) -> ca.SX:
+        """Placeholders of (states, controls) at every sample fraction, stacked sample by sample."""
+        out = [self._sample_symbol(nm, i) for i in range(len(self._fractions))
+               for kind in ("state", "control") for nm in self._order[kind]]
+        return ca.vertcat(*out) if out else ca.SX(0, 1)
 
     def _at_end(self, expr, end: str) -> ca.SX:
         e = ca.SX(expr)

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError
-from flapopt.ocp.assembly import point_symbols
+from flapopt.ocp.assembly import point_symbols, sample_positions
 
 FLOQUET_TOL = 1e-9
 ACCEPTABLE = ("Solved_To_Acceptable_Level",)
@@ -435,7 +435,17 @@ class Solution:
 
     def _point_args(self):
         P = self._points
-        return [P["v"] * 1.0, self.c, P["I"], P["b0"], P["bf"], P["t0"], P["t0"] + P["T"]]
+        return [P["v"] * 1.0, self.c, P["I"], P["b0"], P["bf"], P["t0"], P["t0"] + P["T"], self._sample_point_values()]
+
+    def _sample_point_values(self) -> np.ndarray:
+        """(states, controls) at the problem's sample fractions (:meth:`OCP.at_time`), stacked per sample —
+        all of them, also those asked for after the NLP was built (a value to read, not an NLP input)."""
+        fr = self.nlp.ocp.sample_fractions
+        if not fr:
+            return np.zeros(0)
+        k, s = sample_positions(fr, self.nlp.N)
+        x, u = self.nlp.trajectory_at(self.w, k, s)
+        return np.concatenate([x, u], axis=1).ravel()
 
     def _point_function(self, expr):
         o = self.nlp.ocp
@@ -458,7 +468,7 @@ class Solution:
         t = self._points["t0"] + (k + s) * h
         f = nlp.sampler(key, expr, t.size)
         P = self._point_args()
-        res = f(t[None, :], x.T, u.T, P[0], P[1], P[2], P[3], P[4], P[5], P[6])
+        res = f(t[None, :], x.T, u.T, *P)
         return np.asarray(res, float).T
 
     def to_record(self) -> dict:

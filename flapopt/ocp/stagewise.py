@@ -65,6 +65,9 @@ class StagewiseForm:
             raise InputError(f"solver='fatrop' needs kernels='compiled' or 'interpreted' (this NLP is {nlp.mode!r})")
         if nlp.nx == 0:
             raise InputError("solver='fatrop' needs at least one state")
+        if nlp.layout.fractions:
+            raise InputError("solver='fatrop' does not take point evaluations inside the horizon (at_time / "
+                             "at_fraction): they couple distant stages; use solver='ipopt'")
         self.nlp = nlp
         t0 = time.perf_counter()
         self._layout()
@@ -217,7 +220,7 @@ class StagewiseForm:
                 if nlp.nI else ca.SX(0, 1)
             b0 = ca.vertcat(x0 * nlp.xs, u0 * nlp.us)  # the order of OCP.boundary_symbols
             bf = ca.vertcat(xf * nlp.xs, uf * nlp.us)
-            return v, T, ts, (v, c, I_z, b0, bf, ts, ts + T)
+            return v, T, ts, (v, c, I_z, b0, bf, ts, ts + T, ca.SX(0, 1))  # no samples inside (refused above)
 
         # the point values at the two ends, built once: (v, T, t_start, arguments of the point functions)
         at_start = points_at(0, S(0, "xk"), u0_0, S(0, "xk"), u0_0, S(0, "a"))

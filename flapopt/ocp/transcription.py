@@ -589,7 +589,8 @@ class Collocation:
         expression, ``None``: then it is cached by identity (the expression object is kept with it).
         """
         o = self.ocp
-        k = (key if key is not None else ("id", id(expr)), int(size))
+        # the point symbols grow with every at_time() asked for later: their count is part of the key
+        k = (key if key is not None else ("id", id(expr)), int(size), len(o.sample_fractions))
         hit = self._samplers.get(k)
         if hit is None or (key is None and hit[0] is not expr):
             syms = [o.t, o.symbols("state"), o.symbols("control"), o.symbols("variable"), o.symbols("parameter"),
