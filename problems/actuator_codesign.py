@@ -21,8 +21,19 @@ import sys
 
 import numpy as np
 
-from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run, save_figure, write_text
+from flapopt.cli._script import (
+    DEGREE_RANGE,
+    MAX_INTERVALS,
+    MIN_INTERVALS,
+    Parser,
+    check_intervals,
+    output_directory,
+    run,
+    save_figure,
+    write_text,
+)
 from flapopt.design.actuator_codesign import ActuatorCodesignProblem, ActuatorSpec
+from flapopt.design.declarations import Quantity, batch_parameter_info, grid_rules
 from flapopt.design.passive_pitch import PassivePitchProblem, PassivePitchSpec, hawkmoth_with_axis, summarise
 from flapopt.ocp import continuation
 from flapopt.stage.wing_drive import dc_motor_from_stage
@@ -145,10 +156,7 @@ def plot(out, ap, sol, sw) -> str:
 # -- batch interface ---------------------------------------------------------------------------------------
 
 #: The ``[fixed]`` settings of ``build_problem``, checked by flapopt batch before the problem is built.
-FIXED_INFO = {
-    "intervals": {"type": "integer", "ge": 2, "le": MAX_INTERVALS, "doc": "collocation intervals"},
-    "degree": {"type": "integer", "ge": 1, "le": 9, "doc": "Radau collocation degree"},
-}
+FIXED_INFO = grid_rules((MIN_INTERVALS, MAX_INTERVALS), DEGREE_RANGE)
 
 
 class _BatchActuator:
@@ -159,10 +167,11 @@ class _BatchActuator:
 
     parameters = {"frequency_hz": 25.0, "body_mass_kg": 1.648e-3, "damping_ratio": 0.01,
                   "transmission_rad_per_m": None}
-    parameter_info = {"frequency_hz": {"type": "number", "ge": 0.1, "le": 2000.0, "unit": "Hz"},
-                      "body_mass_kg": {"type": "number", "ge": 1e-7, "le": 10.0, "unit": "kg"},
-                      "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
-                      "transmission_rad_per_m": {"type": "number", "ge": 300.0, "le": 3e4, "unit": "rad/m"}}
+    # the ranges are the problem's own declarations: the fixed parameters' (flapopt.design.declarations), T's the
+    # linear actuator's design range (ActuatorSpec().linear.transmission_bounds)
+    parameter_info = batch_parameter_info(
+        frequency_hz="frequency_hz", body_mass_kg="body_mass", damping_ratio="damping_ratio",
+        transmission_rad_per_m=Quantity(ActuatorSpec().linear.transmission_bounds, "rad/m"))
     default_time_limit_s = 300.0
 
     def __init__(self, intervals: int = 40, degree: int = 3):

@@ -20,9 +20,18 @@ import sys
 
 import numpy as np
 
-from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run, write_text
-from flapopt.design.declarations import PARAMETER_RANGES
-from flapopt.design.hover import HoverProblem, HoverSpec, summarise
+from flapopt.cli._script import (
+    DEGREE_RANGE,
+    MAX_INTERVALS,
+    MIN_INTERVALS,
+    Parser,
+    check_intervals,
+    output_directory,
+    run,
+    write_text,
+)
+from flapopt.design.declarations import batch_parameter_info, grid_rules
+from flapopt.design.hover import OBJECTIVES, HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search, search_report
 from flapopt.design.hover_sweeps import sweep_natural_frequency
 from flapopt.errors import check_choice
@@ -35,7 +44,7 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (>= 0)")
     p.add_argument("--intervals", type=int, default=40, help=f"collocation intervals (2..{MAX_INTERVALS})")
     p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
-    p.add_argument("--objective", default="rms", choices=["rms", "mean_positive", "peak"])
+    p.add_argument("--objective", default="rms", choices=list(OBJECTIVES))
     p.add_argument("--out", default="results/hover_power", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the figures and the omega_1 sweeps")
     p.add_argument("--kernels", choices=["compiled", "interpreted", "expanded"], default=None,
@@ -111,11 +120,10 @@ def main(argv=None) -> int:
 # -- batch interface (flapopt batch): build once per worker, solve many ------------------------------
 
 #: The ``[fixed]`` settings of ``build_problem``, checked by flapopt batch before the problem is built
-#: (docs/batch.md): the same grid sizes as the script's own --intervals / --degree.
+#: (docs/batch.md): the same grid sizes as the script's own --intervals / --degree, the objectives of HoverSpec.
 FIXED_INFO = {
-    "intervals": {"type": "integer", "ge": 2, "le": MAX_INTERVALS, "doc": "collocation intervals"},
-    "degree": {"type": "integer", "ge": 1, "le": 9, "doc": "Radau collocation degree"},
-    "objective": {"type": "string", "choices": ["rms", "mean_positive", "peak"]},
+    **grid_rules((MIN_INTERVALS, MAX_INTERVALS), DEGREE_RANGE),
+    "objective": {"type": "string", "choices": list(OBJECTIVES)},
     "solver": {"type": "string", "choices": ["ipopt", "fatrop"]},
     "recheck_rtol": {"type": "number", "gt": 0.0, "lt": 1.0,
                      "doc": "tolerance of the time-domain re-check on lift and P_RMS (HoverSpec.recheck_rtol)"},
@@ -132,16 +140,11 @@ class _BatchHover:
 
     parameters = {"natural_frequency_hz": None, "frequency_hz": 25.0, "body_mass_kg": 1.648e-3,
                   "damping_ratio": 0.01}
-    # checked by flapopt batch for every expanded case before any solve (docs/batch.md)
-    parameter_info = {
-        "natural_frequency_hz": {"type": "number", "ge": 1.0, "le": 500.0, "unit": "Hz",
-                                 "doc": "fixed first natural frequency (None: optimised)"},
-        "frequency_hz": {"type": "number", "ge": PARAMETER_RANGES["frequency_hz"][0],
-                         "le": PARAMETER_RANGES["frequency_hz"][1], "unit": "Hz"},
-        "body_mass_kg": {"type": "number", "ge": PARAMETER_RANGES["body_mass"][0],
-                         "le": PARAMETER_RANGES["body_mass"][1], "unit": "kg"},
-        "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
-    }
+    # checked by flapopt batch for every expanded case before any solve (docs/batch.md); the ranges are the
+    # problem's own declarations (flapopt.design.declarations): ω₁ within HoverSpec's default bounds
+    parameter_info = batch_parameter_info(
+        natural_frequency_hz=("natural_frequency_hz", "fixed first natural frequency (None: optimised)"),
+        frequency_hz="frequency_hz", body_mass_kg="body_mass", damping_ratio="damping_ratio")
     default_time_limit_s = 120.0  # a cold hover solve takes ~0.1 s and its re-check ~0.1 s; 150 iterations a few s
 
     def __init__(self, intervals: int = 40, degree: int = 3, objective: str = "rms", solver: str = "ipopt",

@@ -19,8 +19,18 @@ import sys
 
 import numpy as np
 
-from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run, save_figure, write_text
-from flapopt.design.declarations import PARAMETER_RANGES
+from flapopt.cli._script import (
+    DEGREE_RANGE,
+    MAX_INTERVALS,
+    MIN_INTERVALS,
+    Parser,
+    check_intervals,
+    output_directory,
+    run,
+    save_figure,
+    write_text,
+)
+from flapopt.design.declarations import batch_parameter_info, grid_rules
 from flapopt.design.hover import HoverProblem, HoverSpec
 from flapopt.design.hover import summarise as hover_summary
 from flapopt.design.passive_pitch import (
@@ -160,9 +170,8 @@ def plot(out, keep) -> str:
 
 #: The ``[fixed]`` settings of ``build_problem``, checked by flapopt batch before the problem is built.
 FIXED_INFO = {
-    "intervals": {"type": "integer", "ge": 2, "le": MAX_INTERVALS, "doc": "collocation intervals"},
-    "degree": {"type": "integer", "ge": 1, "le": 9, "doc": "Radau collocation degree"},
-    "axis": {"type": "string", "choices": ["leading_edge", "mid_chord"]},
+    **grid_rules((MIN_INTERVALS, MAX_INTERVALS), DEGREE_RANGE),
+    "axis": {"type": "string", "choices": sorted(AXES)},
     "elastic": {"type": "boolean"},
 }
 
@@ -176,15 +185,10 @@ class _BatchPassivePitch:
 
     parameters = {"frequency_hz": 25.0, "body_mass_kg": 1.648e-3, "damping_ratio": 0.01,
                   "hinge_stiffness_Nm_per_rad": None}
-    parameter_info = {
-        "frequency_hz": {"type": "number", "ge": PARAMETER_RANGES["frequency_hz"][0],
-                         "le": PARAMETER_RANGES["frequency_hz"][1], "unit": "Hz"},
-        "body_mass_kg": {"type": "number", "ge": PARAMETER_RANGES["body_mass"][0],
-                         "le": PARAMETER_RANGES["body_mass"][1], "unit": "kg"},
-        "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
-        "hinge_stiffness_Nm_per_rad": {"type": "number", "ge": 1e-7, "le": 1e-1, "unit": "N·m/rad",
-                                       "doc": "fixed hinge stiffness (None: optimised)"},
-    }
+    # the ranges are the problem's own declarations (flapopt.design.declarations): k_h within the spec's default
+    parameter_info = batch_parameter_info(
+        frequency_hz="frequency_hz", body_mass_kg="body_mass", damping_ratio="damping_ratio",
+        hinge_stiffness_Nm_per_rad=("hinge_stiffness", "fixed hinge stiffness (None: optimised)"))
     default_time_limit_s = 120.0  # a solve takes ~1 s plus the 30-beat re-simulation
 
     def __init__(self, intervals: int = 40, degree: int = 3, axis: str = "leading_edge", elastic: bool = True):

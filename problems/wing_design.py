@@ -28,7 +28,9 @@ import sys
 import numpy as np
 
 from flapopt.cli._script import (
+    DEGREE_RANGE,
     MAX_INTERVALS,
+    MIN_INTERVALS,
     Parser,
     check_intervals,
     load_wing_file,
@@ -37,7 +39,8 @@ from flapopt.cli._script import (
     save_figure,
     write_text,
 )
-from flapopt.design.wing_design import DEFLECTION_LIMIT, DesignSpec, WingDesignProblem, fuselage_mass
+from flapopt.design.declarations import batch_parameter_info, grid_rules
+from flapopt.design.wing_design import DEFLECTION_LIMIT, MODES_RANGE, DesignSpec, WingDesignProblem, fuselage_mass
 from flapopt.design.wing_design_search import (
     START_KINEMATICS,
     frequencies_hz,
@@ -315,9 +318,8 @@ def _plain(o):
 FIXED_INFO = {
     "materials": {"type": "string", "choices": list(MATERIAL_PAIRS)},
     "wing": {"type": "string", "doc": "wing definition file (default: the Table 5.1 hawkmoth)"},
-    "intervals": {"type": "integer", "ge": 2, "le": MAX_INTERVALS, "doc": "collocation intervals"},
-    "degree": {"type": "integer", "ge": 1, "le": 9, "doc": "Radau collocation degree"},
-    "modes": {"type": "integer", "ge": 1, "le": 6, "doc": "wing modes in the dynamics"},
+    **grid_rules((MIN_INTERVALS, MAX_INTERVALS), DEGREE_RANGE),
+    "modes": {"type": "integer", "ge": MODES_RANGE[0], "le": MODES_RANGE[1], "doc": "wing modes in the dynamics"},
     "mesh_size_mm": {"type": "number", "gt": 0.0, "unit": "mm", "doc": "FE element size"},
     "box": {"type": "table", "doc": "design variable -> [lo, hi] (SI)"},
 }
@@ -331,12 +333,9 @@ class _BatchWingDesign:
     """
 
     parameters = {"strain_limit_factor": 1.0, "deflection_limit": DEFLECTION_LIMIT, "damping_ratio": 0.01}
-    parameter_info = {
-        "strain_limit_factor": {"type": "number", "ge": 1e-4, "le": 1.0, "doc": "fraction of each strain limit"},
-        "deflection_limit": {"type": "number", "ge": 1e-3, "le": 10.0,
-                             "doc": "mass-weighted RMS deflection / span"},
-        "damping_ratio": {"type": "number", "ge": 0.0, "le": 1.0},
-    }
+    # the ranges are the problem's own declarations (flapopt.design.declarations)
+    parameter_info = batch_parameter_info(strain_limit_factor="strain_limit_factor",
+                                          deflection_limit="deflection_limit", damping_ratio="damping_ratio")
     default_time_limit_s = 300.0  # a cold co-design solve takes ~1 s at N = 20; 400 iterations a few s at N = 40
 
     def __init__(self, materials: str = "mylar+cfrp", wing: str | None = None, intervals: int = 40, degree: int = 3,

@@ -110,3 +110,11 @@ def _file(d):
     f = d / "file"
     f.write_text("x")
     return f
+
+
+def test_the_cli_objectives_are_the_design_layers():
+    # kept literal in flapopt.cli.hover (no CasADi import for --help): the same tuple as the problem's
+    from flapopt.cli import hover as cli_hover
+    from flapopt.design.hover import OBJECTIVES
+
+    assert cli_hover.OBJECTIVES == tuple(OBJECTIVES)

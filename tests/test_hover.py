@@ -1,4 +1,4 @@
-"""Issue 4 acceptance: the hover optimum (Table 5.2), mesh convergence, re-simulation, derivatives."""
+"""The hover optimum (Table 5.2), mesh convergence, re-simulation, derivatives."""
 
 import math
 
@@ -62,7 +62,8 @@ def test_mesh_convergence_and_order():
     values = {}
     for N in (10, 20, 40, 80):
         hp = HoverProblem(intervals=N, degree=3)
-        r = hp.solve(_near_optimum_start(hp))
+        # the NLP's own convergence (at N = 10 the collocation error exceeds the time-domain re-check's 1e-3)
+        r = hp.solve(_near_optimum_start(hp), recheck=False)
         assert r.success
         values[N] = np.r_[r.objective, [r.variables[k] for k in hp.variable_names if "deviation" not in k]]
     rel = np.abs(values[80] - values[40]) / np.abs(values[80])
@@ -156,7 +157,7 @@ def test_bad_hover_inputs_are_rejected():
 
 
 def test_the_same_optimum_on_every_evaluation_path():
-    """Expanded NLP (flapopt 0.1), interpreted kernels, compiled kernels: one NLP, the same optimum and
+    """Expanded NLP (no kernels), interpreted kernels, compiled kernels: one NLP, the same optimum and
     Floquet verdict from the same start (docs/performance.md)."""
     start = {"roll_amplitude": math.radians(62), "pitch_amplitude": math.radians(66), "pitch_phase": 1.7,
              "natural_frequency": 2 * math.pi * 90}
@@ -176,7 +177,7 @@ def test_the_same_optimum_on_every_evaluation_path():
 
 
 def test_an_impossible_hover_is_not_reported_as_a_success():
-    # 10 × the body mass cannot hover within a 180° stroke: flapopt 0.1 "succeeded" with a 360° stroke
+    # 10 × the body mass cannot hover within a 180° stroke: without the stroke bound the "optimum" is a 360° stroke
     hp = HoverProblem(intervals=20)
     sol = hp.solve(hp.start(roll_amplitude=math.radians(85), pitch_amplitude=math.radians(60),
                             natural_frequency=2 * math.pi * 80), parameters={"body_mass": 10 * 1.648e-3})

@@ -1,4 +1,4 @@
-"""Co-design of the wing structure and the hover kinematics (flapopt.design.wing_design, issue 14 phase 2).
+"""Co-design of the wing structure and the hover kinematics (flapopt.design.wing_design).
 
 Independent computations: the design-variable model against WingModel of the same wing; the abstract
 (stiffness-scaled) and rigid designs against HoverProblem, which shares none of the co-design's

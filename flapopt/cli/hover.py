@@ -27,8 +27,6 @@ import pathlib
 import numpy as np
 
 from flapopt.cli._script import (
-    MAX_INTERVALS,
-    MIN_INTERVALS,
     check_intervals_value,
     load_wing_file,
     output_directory,
@@ -38,10 +36,11 @@ from flapopt.cli._script import (
 from flapopt.errors import ComputeError, InputError, check_finite_result, check_int_range
 
 STARTS_RANGE = (1, 1000)
-INTERVALS_RANGE = (MIN_INTERVALS, MAX_INTERVALS)
 DEGREE_RANGE = (1, 9)
 MODES_RANGE = (1, 12)
 OBJECTIVES = ("rms", "mean_positive", "peak")
+"""= flapopt.design.hover.OBJECTIVES, kept literal so that ``flapopt --help`` imports no CasADi (a test keeps
+the two equal)."""
 
 
 def register(sub) -> None:
@@ -93,9 +92,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, defn) -> int:
-    f = defn.flier.frequency
-    lo, hi = args.natural_frequency_bounds_hz or (f / 25.0, 20.0 * f)
+    from flapopt.design.declarations import natural_frequency_bounds_hz
     from flapopt.design.hover import HoverProblem, HoverSpec, summarise
+
+    f = defn.flier.frequency
+    lo, hi = args.natural_frequency_bounds_hz or natural_frequency_bounds_hz(f)
     from flapopt.design.hover_search import global_search, search_report
     from flapopt.fem.wing_modes import check_mesh_size, wing_insect
 

@@ -27,12 +27,8 @@ import math
 import casadi as ca
 import numpy as np
 
-from flapopt.design.passive_pitch import (
-    DEG,
-    ArticulatedHover,
-    PassivePitchProblem,
-    PassivePitchSpec,
-)
+from flapopt.design.passive_pitch import ArticulatedHover, PassivePitchProblem, PassivePitchSpec
+from flapopt.design.skeleton import DEG
 from flapopt.errors import InputError, check_choice
 from flapopt.model.actuator import (
     DCMotor,
@@ -47,7 +43,9 @@ from flapopt.model.presets import Insect
 from flapopt.ocp import OCP, Solution
 
 KINDS = ("linear", "dc")
-OBJECTIVES = ("drive_rms", "electrical_mean", "wing_rms")
+MEASURES = {"drive_rms": ("drive", "rms"), "electrical_mean": ("drive", "mean"), "wing_rms": ("wing", "rms")}
+"""The actuator's objectives: (which power, its measure in the registry :data:`flapopt.design.skeleton.OBJECTIVES`)."""
+OBJECTIVES = tuple(MEASURES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,6 +96,7 @@ class ActuatorCodesignProblem(ArticulatedHover):
 
     name = "actuator co-design hover"
     free = ("roll", "pitch")
+    integral_names = {"mean": "electrical_energy"}
     summary_units = {"actuator_stiffness": ("actuator_stiffness_N_per_m", 1.0),
                      "transmission": ("transmission_rad_per_m", 1.0), "gear_ratio": ("gear_ratio", 1.0),
                      "spring_stiffness": ("spring_stiffness_Nm_per_rad", 1.0)}
@@ -168,16 +167,12 @@ class ActuatorCodesignProblem(ArticulatedHover):
         ocp.output("wing_power", self._wing, unit="W")
 
     def power_expression(self, out):
-        """The power whose RMS is reported as ``power_rms_W``: the actuator's drive power, or the wing's."""
-        return self._wing if self.spec.measure == "wing_rms" else self._drive
+        """The minimised power (its RMS is reported as ``power_rms_W``): the actuator's drive power, or the wing's."""
+        return self._wing if MEASURES[self.spec.measure][0] == "wing" else self._drive
 
-    def _objective(self, ocp: OCP, out, T):
-        if self.spec.measure == "electrical_mean":
-            p_s = self.scales.power_W
-            e = ocp.integral(self._drive, name="electrical_energy", unit="J", scale=p_s / self.insect.frequency)
-            ocp.minimize(e / T / p_s)
-        else:
-            super()._objective(ocp, out, T)
+    @property
+    def objective_weights(self) -> dict:
+        return {MEASURES[self.spec.measure][1]: 1.0}
 
     # -- reading ---------------------------------------------------------------------------------
     def nlp_summary(self, sol: Solution) -> dict:

@@ -1,14 +1,15 @@
 """Hover at minimum power: kinematics and natural frequency optimised together (seed §5.2.3).
 
-Problem (Eq. 5.16–5.19), declared on :class:`flapopt.ocp.OCP` and read top to bottom in
-:meth:`HoverProblem._declare`::
+Problem (Eq. 5.16–5.19), declared on :class:`flapopt.ocp.OCP` by the hover skeleton
+(:class:`flapopt.design.skeleton.HoverSkeleton`, read top to bottom in its ``_declare``), the wing
+in :meth:`HoverProblem._declare_wing`::
 
     minimise   P_RMS² = (1/T) ∫ P(t)² dt          (Eq. 5.16; or mean positive / peak power, or a weighted sum)
     subject to 2 ⟨F_up⟩ / (m g) = 1                 (Eq. 5.19: two-wing mean vertical force = weight)
                modal equations (Eq. 5.1), x(T) = x(0)
                |amplitudes| ≤ their bounds, ω₁ in its bounds (Eq. 5.17–5.18)
 
-Kinematics families (``family``):
+Kinematics families (``family``, :mod:`flapopt.design.skeleton`):
 
 ``"harmonic"``  α₀, β₀, φ_β, γ₀, φ_γ, ω₁ with n = n₀ sin(ωt + φ_n) — the seed's;
 ``"fourier"``   K harmonics per angle (roll's first cosine fixed to 0 to pin the time origin);
@@ -17,12 +18,12 @@ Kinematics families (``family``):
 
 Default bounds (physical, documented in ``docs/success.md``): |α₀|, |β₀| ≤ 90° (a stroke of
 at most 180°; beyond it the two wings would cross), |γ₀| ≤ 45°, phases in [−4π, 4π] (room to move
-continuously), 1 Hz ≤ ω₁/2π ≤ 500 Hz (the seed's 0 Hz bound has no periodic solution: at ω₁ = 0
-the modal stiffness is negative over most of the stroke).
+continuously), 1 Hz ≤ ω₁/2π ≤ 500 Hz (:data:`flapopt.design.declarations.DESIGN_BOUNDS`; the seed's
+0 Hz bound has no periodic solution: at ω₁ = 0 the modal stiffness is negative over most of the stroke).
 
-A solution is a success only if Ipopt converged, the periodic orbit is Floquet-stable, and
-(``recheck=True``) the time-domain re-evaluation (CVODES periodic steady state) agrees with
-the NLP's lift and power to ``HoverSpec.recheck_rtol``.
+A solution is a success only if Ipopt converged, the periodic orbit is Floquet-stable, and the
+time-domain re-evaluation (CVODES periodic steady state, :meth:`HoverProblem.recheck`, run by
+``solve`` unless ``recheck=False``) agrees with the NLP's lift and power to ``HoverSpec.recheck_rtol``.
 """
 
 from __future__ import annotations
@@ -33,19 +34,28 @@ import math
 import casadi as ca
 import numpy as np
 
-from flapopt.design.declarations import REVERSAL_CLEARANCE, declare_flier, declare_modes
-from flapopt.design.scales import scales_for
+from flapopt.design.declarations import DESIGN_BOUNDS, declare_modes
+from flapopt.design.skeleton import DEG as DEG  # re-exported: the angle unit of the hover problems' starts
+from flapopt.design.skeleton import (
+    WING_POWER_OBJECTIVES,
+    FourierKinematics,
+    FreeKinematics,
+    HarmonicKinematics,
+    HoverSkeleton,
+    Loads,
+    harmonic_kinematics,
+)
 from flapopt.errors import InputError, NoPeriodicSolution, check_choice
 from flapopt.model import power as pw
-from flapopt.model.constants import UP_INERTIAL, G
-from flapopt.model.kinematics import Fourier, Harmonic, Kinematics
-from flapopt.model.presets import Insect, hawkmoth_ch5
+from flapopt.model.constants import UP_INERTIAL
+from flapopt.model.kinematics import Kinematics
+from flapopt.model.presets import Insect
 from flapopt.model.wing_model import WingModel
 from flapopt.ocp import OCP, Solution
 
-FAMILIES = ("harmonic", "fourier", "free")
-OBJECTIVES = ("rms", "mean_positive", "peak")
-DEG = math.pi / 180.0
+FAMILIES = tuple(c.name for c in (HarmonicKinematics, FourierKinematics, FreeKinematics))
+OBJECTIVES = WING_POWER_OBJECTIVES
+
 
 @dataclasses.dataclass(frozen=True)
 class HoverSpec:
@@ -58,7 +68,7 @@ class HoverSpec:
     optimise_natural_frequency: bool = True
     amplitude_bound: float = math.pi / 2
     deviation_bound: float = math.pi / 4
-    natural_frequency_bounds_hz: tuple[float, float] = (1.0, 500.0)
+    natural_frequency_bounds_hz: tuple[float, float] = DESIGN_BOUNDS["natural_frequency_hz"].bounds
     added_mass: bool = True
     rate_bound: float = 250.0  # rad/s, free family (the seed's 60° stroke at 25 Hz peaks at 165 rad/s)
     acceleration_bound: float = 4e4  # rad/s², free family
@@ -95,8 +105,11 @@ class HoverSpec:
         return {self.objective: 1.0} if isinstance(self.objective, str) else dict(self.objective)
 
 
-class HoverProblem:
+class HoverProblem(HoverSkeleton):
     """The hover-power problem for one insect and spec; built once, solved many times.
+
+    A :class:`~flapopt.design.skeleton.HoverSkeleton` (declaration, starts, solves, reading) whose
+    wing is :class:`flapopt.model.wing_model.WingModel` with prescribed kinematics of ``spec.family``.
 
     Parameters
     ----------
@@ -117,36 +130,37 @@ class HoverProblem:
     nlp : flapopt.ocp.Collocation
     """
 
+    name = "hover"
+
     def __init__(self, insect: Insect | None = None, spec: HoverSpec | None = None, *,
                  intervals: int = 40, degree: int = 3, ipopt_options: dict | None = None,
                  kernels: str | None = None, compiled: bool | None = None):
-        self.insect = insect or hawkmoth_ch5()
-        self.spec = spec or HoverSpec()
-        wing = self.insect.wing
-        if self.spec.elastic and wing.modes is None:
-            raise InputError(f"spec.elastic=True needs a wing with modal data; {self.insect.name!r} has none")
-        if not self.spec.elastic:
-            wing = wing.rigid()
-        self.model = WingModel(wing, self.insect.coefficients, added_mass=self.spec.added_mass)
+        wing = self._setup_insect(insect, spec or HoverSpec())
+        s = self.spec
+        self.model = WingModel(wing, self.insect.coefficients, added_mass=s.added_mass)
         self.n_modes = self.model.n_modes
-        self.scales = scales_for(self.insect)  # typical magnitudes of this flier (flapopt.design.scales)
-        self.ocp = self._declare()
-        self.nlp = self.ocp.transcribe(intervals, degree, grid_offset=REVERSAL_CLEARANCE,
-                                       ipopt_options=ipopt_options, kernels=kernels, compiled=compiled)
+        self.smoothing_W = s.smoothing_W
+        if s.family == "harmonic":
+            self.family = HarmonicKinematics(s.amplitude_bound, s.deviation_bound)
+        elif s.family == "fourier":
+            self.family = FourierKinematics(s.n_harmonics, s.amplitude_bound, s.deviation_bound)
+        else:
+            self.family = FreeKinematics(s.amplitude_bound, s.deviation_bound, s.rate_bound, s.acceleration_bound,
+                                         s.jerk_bound, self.scales)
+        self._build(intervals, degree, ipopt_options=ipopt_options, kernels=kernels, compiled=compiled)
 
-    # -- the problem, top to bottom ---------------------------------------------------------
-    def _declare(self) -> OCP:
+    @property
+    def objective_weights(self) -> dict:
+        return self.spec.weights
+
+    # -- the wing -------------------------------------------------------------------------------
+    def _declare_wing(self, ocp: OCP, flier, angles) -> Loads:
         s, n, ins = self.spec, self.n_modes, self.insect
-        ocp = OCP("hover")
-        t = ocp.t
-        m_body, f, zeta = declare_flier(ocp, ins)  # one wingbeat
-        T = ocp.T
-        # kinematics: the angles (θ, θ̇, θ̈) of the family
-        th, dth, ddth = self._kinematics(ocp, f)
+        th, dth, ddth = angles
         # the wing: natural frequency (all modes scale with ω₁, ω ∝ √E) and modal states
         wn, q, dq = declare_modes(ocp, self.model, s, self.scales)
         out = self.model.function(theta=th, dtheta=dth, ddtheta=ddth, q=q, dq=dq, omega_n=wn,
-                                  zeta=ca.repmat(zeta, n, 1))
+                                  zeta=ca.repmat(flier.damping_ratio, n, 1))
         if n:
             ocp.set_der(q, dq)
             ocp.set_der(dq, out["ddq"])  # Eq. 5.1
@@ -163,117 +177,31 @@ class HoverProblem:
         ocp.output("power_rigid", P_rigid, unit="W")
         ocp.output("vertical_force", f_up, unit="N")
         ocp.output("power_aero", out["p_aero"], unit="W")
-        # Eq. 5.19: two wings carry the weight on average
-        lift = ocp.integral(f_up, name="vertical_impulse", unit="N·s", scale=0.5 * ins.body_mass * G / ins.frequency)
-        ocp.subject_to(2.0 * lift / T / (m_body * G) == 1.0, name="lift = weight")
-        # Eq. 5.16 (and the alternative measures of the seed's discussion)
-        terms = {}
-        p_s = self.scales.power_W
-        if "rms" in s.weights:
-            terms["rms"] = ocp.integral(P * P, name="power_squared", unit="W²·s",
-                                        scale=p_s**2 / ins.frequency) / T / p_s**2
-        if "mean_positive" in s.weights:
-            drive = -P
-            pos = 0.5 * (drive + ca.sqrt(drive * drive + s.smoothing_W**2))  # smooth max(drive, 0)
-            terms["mean_positive"] = ocp.integral(pos, name="positive_power", unit="J",
-                                                  scale=p_s / ins.frequency) / T / p_s
-        if "peak" in s.weights:
-            pk = ocp.variable("peak_power", unit="W", bounds=(0.0, None), scale=p_s, guess=2 * p_s)
-            ocp.subject_to(P - pk <= 0, name="power <= peak")
-            ocp.subject_to(-P - pk <= 0, name="-power <= peak")
-            terms["peak"] = pk / p_s
-        ocp.minimize(sum(wt * terms[k] for k, wt in s.weights.items()))
-        ocp.periodic(stability_states=["q", "dq"] if (s.family == "free" and n) else None)
-        self._t = t
-        return ocp
-
-    def _kinematics(self, ocp: OCP, f):
-        """(θ, θ̇, θ̈) (3,) rad, rad/s, rad/s² of the family, declaring its variables or states."""
-        s = self.spec
-        A, Ad, ph = s.amplitude_bound, s.deviation_bound, 4 * math.pi
-        if s.family == "free":
-            rb = (-s.rate_bound, s.rate_bound)
-            ab = (-s.acceleration_bound, s.acceleration_bound)
-            th = ocp.state("angles", 3, unit="rad", bounds=([-A, -A, -Ad], [A, A, Ad]))
-            dth = ocp.state("rates", 3, unit="rad/s", bounds=rb, scale=self.scales.rate)
-            ddth = ocp.state("accelerations", 3, unit="rad/s²", bounds=ab, scale=self.scales.acceleration)
-            jerk = ocp.control("jerk", 3, unit="rad/s³", bounds=(-s.jerk_bound, s.jerk_bound), scale=self.scales.jerk)
-            ocp.set_der(th, dth)
-            ocp.set_der(dth, ddth)
-            ocp.set_der(ddth, jerk)
-            return th, dth, ddth
-        t = ocp.t
-        if s.family == "harmonic":
-            a0 = ocp.variable("roll_amplitude", unit="rad", bounds=(-A, A), guess=60 * DEG)
-            b0 = ocp.variable("pitch_amplitude", unit="rad", bounds=(-A, A), guess=45 * DEG)
-            pb = ocp.variable("pitch_phase", unit="rad", bounds=(-ph, ph), guess=math.pi / 2)
-            g0 = ocp.variable("deviation_amplitude", unit="rad", bounds=(-Ad, Ad))
-            pg = ocp.variable("deviation_phase", unit="rad", bounds=(-ph, ph))
-            kin = Kinematics(Harmonic(a0, 0.0, f), Harmonic(b0, pb, f), Harmonic(g0, pg, f), 1.0)
-            return kin.symbolic(t)
-        prof = []
-        for i, ang in enumerate(("roll", "pitch", "deviation")):
-            bound = Ad if ang == "deviation" else A
-            mean = ocp.variable(f"{ang}_mean", unit="rad", bounds=(-bound, bound))
-            cos, sin = [], []
-            for k in range(1, s.n_harmonics + 1):
-                cos.append(ocp.variable(f"{ang}_cos{k}", unit="rad", bounds=(-bound, bound)))
-                sin.append(ocp.variable(f"{ang}_sin{k}", unit="rad", bounds=(-bound, bound)))
-            if i == 0:
-                cos[0] = 0.0  # pin the time origin: roll ∝ sin ωt at first order
-            prof.append(Fourier(cos, sin, f, mean))
-        return Kinematics(*prof, frequency=1.0).symbolic(t)
+        return Loads(P, f_up, flier.mass)
 
     # -- parameters, starts, solves ------------------------------------------------------------
-    @property
-    def variable_names(self) -> list[str]:
-        return self.ocp.names("variable")
-
-    def parameters(self, *, body_mass: float | None = None, frequency_hz: float | None = None,
-                   damping_ratio: float | None = None) -> dict:
-        """Fixed-parameter values (kg, Hz, –), the insect's defaults where not given; range-checked."""
-        vals = {"body_mass": body_mass, "frequency_hz": frequency_hz, "damping_ratio": damping_ratio}
-        out = {k: float(self.ocp.declared(k).value[0]) if v is None else v for k, v in vals.items()}
-        self.nlp.parameter_vector(out)  # raises InputError naming the parameter and its range
-        return out
-
-    def start(self, *, roll_amplitude=60 * DEG, pitch_amplitude=45 * DEG, pitch_phase=math.pi / 2,
-              deviation_amplitude=0.0, deviation_phase=0.0, natural_frequency=2 * math.pi * 100.0,
-              parameters: dict | None = None, periodic_states: bool = True) -> np.ndarray:
+    def start(self, *, roll_amplitude=None, pitch_amplitude=None, pitch_phase=None, deviation_amplitude=None,
+              deviation_phase=None, natural_frequency=None, parameters: dict | None = None,
+              periodic_states: bool = True) -> np.ndarray:
         """A start from harmonic kinematics (rad) and ω₁ (rad/s), as an opaque NLP vector for :meth:`solve`.
 
-        Modal states come from the periodic steady state of these kinematics (the collocation
-        equations solved for the states, :meth:`flapopt.ocp.Collocation.consistent_states`) or
-        start at zero.
+        A value left None takes :attr:`start_kinematics` (Table 4.1's kinematics, ω₁ = 2π·100 Hz). Modal
+        states come from the periodic steady state of these kinematics (the collocation equations
+        solved for the states, :meth:`flapopt.ocp.Collocation.consistent_states`; the free family: CVODES)
+        or start at zero (``periodic_states=False``).
         """
-        s = self.spec
+        v = self._start_values(roll_amplitude=roll_amplitude, pitch_amplitude=pitch_amplitude,
+                               pitch_phase=pitch_phase, deviation_amplitude=deviation_amplitude,
+                               deviation_phase=deviation_phase, natural_frequency=natural_frequency)
         pars = self.parameters(**(parameters or {}))
-        vals = {"roll_amplitude": roll_amplitude, "pitch_amplitude": pitch_amplitude, "pitch_phase": pitch_phase,
-                "deviation_amplitude": deviation_amplitude, "deviation_phase": deviation_phase,
-                "natural_frequency": natural_frequency, "peak_power": 2 * self.scales.power_W}
-        if s.family == "fourier":
-            for ang, (A, ph) in zip(("roll", "pitch", "deviation"),
-                                    ((roll_amplitude, 0.0), (pitch_amplitude, pitch_phase),
-                                     (deviation_amplitude, deviation_phase)), strict=True):
-                vals[f"{ang}_mean"] = 0.0
-                for k in range(1, s.n_harmonics + 1):
-                    vals[f"{ang}_cos{k}"] = A * math.sin(ph) if k == 1 else 0.0
-                    vals[f"{ang}_sin{k}"] = A * math.cos(ph) if k == 1 else 0.0
-        guess = {k: vals[k] for k in self.variable_names}
-        kin = Kinematics.harmonic(roll_amplitude=roll_amplitude, pitch_amplitude=pitch_amplitude,
-                                  pitch_phase=pitch_phase, deviation_amplitude=deviation_amplitude,
-                                  deviation_phase=deviation_phase, frequency=pars["frequency_hz"])
-        free = s.family == "free"
-        if free:
-            guess["angles"] = lambda tt: kin.evaluate(tt)["angles"]
-            guess["rates"] = lambda tt: kin.evaluate(tt)["rates"]
-            guess["accelerations"] = lambda tt: kin.evaluate(tt)["accels"]
-            if self.n_modes and periodic_states:
-                guess.update(self._modal_guess(kin, natural_frequency, pars["damping_ratio"]))
-        w = self.nlp.initial_guess(guess, pars)
-        if periodic_states and not free and self.n_modes:
-            w = self.nlp.consistent_states(w, self.nlp.parameter_vector(pars))
-        return w
+        guess = self.family.guess(v, pars["frequency_hz"])
+        if "natural_frequency" in self.variable_names:
+            guess["natural_frequency"] = v["natural_frequency"]
+        free = self.spec.family == "free"
+        if free and self.n_modes and periodic_states:
+            kin = harmonic_kinematics(v, pars["frequency_hz"])
+            guess.update(self._modal_guess(kin, v["natural_frequency"], pars["damping_ratio"]))
+        return self._start_vector(guess, pars, consistent=periodic_states and not free and bool(self.n_modes))
 
     def _modal_guess(self, kin: Kinematics, omega1: float, zeta: float) -> dict:
         """Modal states of the free family's start: the CVODES periodic steady state of ``kin``."""
@@ -296,28 +224,16 @@ class HoverProblem:
 
         return {"q": lambda tt: x_of_t(tt)[:, :n], "dq": lambda tt: x_of_t(tt)[:, n:]}
 
-    def solve(self, start=None, *, parameters: dict | None = None, natural_frequency: float | None = None,
-              warm: Solution | None = None, max_iter: int | None = None, bounds: dict | None = None,
-              recheck: bool = False, solver: str = "ipopt") -> Solution:
-        """One solve.
+    def solve(self, start=None, *, natural_frequency: float | None = None, fix: dict | None = None,
+              **options) -> Solution:
+        """One solve (:meth:`HoverSkeleton.solve <flapopt.design.skeleton.HoverSkeleton.solve>`, whose
+        options it takes), the time-domain re-check included unless ``recheck=False``.
 
         Parameters
         ----------
-        start : array (from :meth:`start`), Solution or dict, optional
-        parameters : dict, optional
-            ``body_mass`` (kg), ``frequency_hz`` (Hz), ``damping_ratio``.
         natural_frequency : float, optional
             Fix ω₁ (rad/s) for this solve; it must lie within the spec's bounds.
-        warm : Solution, optional
-            Primal–dual warm start from a solution of this problem.
-        recheck : bool
-            Add the time-domain re-evaluation check (``checks["time_domain"]``).
-        solver : {"ipopt", "fatrop"}
-            ``"fatrop"``: the stage-wise form and fatrop (:mod:`flapopt.ocp.stagewise`; 1.3–1.6× faster
-            cold solves here, primal start only — see ``docs/performance.md``).
         """
-        pars = self.parameters(**(parameters or {}))
-        fix = None
         if natural_frequency is not None:
             if "natural_frequency" not in self.variable_names:
                 raise InputError("natural_frequency can only be fixed for an elastic wing with ω₁ optimised")
@@ -326,43 +242,16 @@ class HoverProblem:
                 raise InputError(f"natural_frequency must lie in the spec's bounds "
                                  f"{tuple(b / 2 / math.pi for b in (dcl.lower[0], dcl.upper[0]))} Hz, got "
                                  f"{natural_frequency / 2 / math.pi!r} Hz")
-            fix = {"natural_frequency": natural_frequency}
-        if start is None and warm is None:
-            start = self.start(parameters=pars)
-        sol = self.nlp.solve(parameters=pars, guess=start, warm=warm, max_iter=max_iter, fix=fix, bounds=bounds,
-                             solver=solver)
-        if sol.converged:
-            sol.summary["power_rms_W"] = self.power_rms_nlp(sol)
-            if "natural_frequency" in sol.variables:
-                sol.summary["natural_frequency_hz"] = sol.variables["natural_frequency"] / 2 / math.pi
-            if recheck:
-                self.recheck(sol)
-        return sol
+            fix = {**(fix or {}), "natural_frequency": natural_frequency}
+        return super().solve(start, fix=fix, **options)
+
+    def nlp_summary(self, sol: Solution) -> dict:
+        out = super().nlp_summary(sol)
+        if "natural_frequency" in sol.variables:
+            out["natural_frequency_hz"] = sol.variables["natural_frequency"] / 2 / math.pi
+        return out
 
     # -- reading a solution --------------------------------------------------------------------
-    def kinematics_of(self, sol, frequency_hz: float | None = None) -> Kinematics | None:
-        """The optimal kinematics (harmonic/fourier families): of a solution (anything with
-        ``variables`` and ``parameters``), or of a dict of variables at ``frequency_hz``."""
-        s = self.spec
-        if hasattr(sol, "variables"):
-            P, f = sol.variables, sol.parameters["frequency_hz"] if frequency_hz is None else frequency_hz
-        else:
-            P, f = dict(sol), self.insect.frequency if frequency_hz is None else frequency_hz
-        if s.family == "harmonic":
-            return Kinematics.harmonic(roll_amplitude=P["roll_amplitude"], pitch_amplitude=P["pitch_amplitude"],
-                                       pitch_phase=P["pitch_phase"], deviation_amplitude=P["deviation_amplitude"],
-                                       deviation_phase=P["deviation_phase"], frequency=f)
-        if s.family == "fourier":
-            prof = []
-            for i, ang in enumerate(("roll", "pitch", "deviation")):
-                cos = [P[f"{ang}_cos{k}"] for k in range(1, s.n_harmonics + 1)]
-                sin = [P[f"{ang}_sin{k}"] for k in range(1, s.n_harmonics + 1)]
-                if i == 0:
-                    cos[0] = 0.0
-                prof.append(Fourier(cos, sin, f, P[f"{ang}_mean"]))
-            return Kinematics(*prof, frequency=f)
-        return None
-
     def wing_at(self, sol):
         """The wing with a solution's ω₁ (all modes scaled with it, ω ∝ √E) and damping ratio
         (anything with ``variables`` and ``parameters``)."""
@@ -373,10 +262,6 @@ class HoverProblem:
         w1 = sol.variables.get("natural_frequency", w0[0])
         modes = wing.modes.with_natural_frequency(w1 * w0 / w0[0]).with_damping_ratio(sol.parameters["damping_ratio"])
         return wing.with_modes(modes)
-
-    def power_rms_nlp(self, sol: Solution, output: str = "power") -> float:
-        """P_RMS (W) by the NLP's own quadrature (``output="power_rigid"``: of the rigid wing, same kinematics)."""
-        return sol.rms(output)
 
     def compliance_ratio_nlp(self, sol: Solution) -> float:
         """Λ = P_RMS,rigid / P_RMS (Eq. 5.6 measure) by the NLP's quadrature, same kinematics."""
@@ -395,7 +280,7 @@ class HoverProblem:
         tol = self.spec.recheck_rtol
         p_nlp = self.power_rms_nlp(sol)
         if self.spec.family == "free":
-            lw = 2 * sol.integral("vertical_impulse") / sol.T / (sol.parameters["body_mass"] * G)
+            lw = self.lift_to_weight_nlp(sol)
             sol.add_check("time_domain", abs(lw - 1) <= tol, rtol=tol, lift_to_weight_nlp=lw, power_rms_nlp_W=p_nlp,
                           note="free family: NLP quadrature only")
             return {}
@@ -455,7 +340,7 @@ def _collocation_numbers(problem: HoverProblem, sol: Solution, n_times: int) -> 
             "compliance_ratio": pw.compliance_ratio(pw.rms(p_rigid), pw.rms(p)),
             "peak_power_per_mass_W_per_kg": pw.per_body_mass(pw.peak(p), body_mass),
             "mean_positive_power_W": pw.mean_positive(-p),
-            "lift_to_weight": 2 * sol.integral("vertical_impulse") / sol.T / (body_mass * G),
+            "lift_to_weight": problem.lift_to_weight_nlp(sol),
             "source": "collocation (free family: no time-domain re-simulation)"}
 
 

@@ -192,12 +192,12 @@ def global_search(problem: HoverProblem, *, starts: int = 20, seed: int = 0, par
             tasks.append(("random", {"natural_frequency": 2 * math.pi * f1, **kin}))
         n += 1
 
-    def solve(task):
+    def solve(task):  # the candidates are compared by objective and stability; the caller re-checks the best
         origin, start = task
         w0 = problem.start(parameters=pars, **start) if origin == "random" else start
-        sol = problem.solve(w0, parameters=pars, max_iter=max_iter, solver=solver)
+        sol = problem.solve(w0, parameters=pars, max_iter=max_iter, solver=solver, recheck=False)
         if solver == "fatrop" and not sol.converged:  # never worse than Ipopt from the same start
-            sol = problem.solve(w0, parameters=pars, max_iter=max_iter)
+            sol = problem.solve(w0, parameters=pars, max_iter=max_iter, recheck=False)
         return sol
 
     def confirmed(sols) -> bool:  # the best stable optimum reached by `confirm` of the solves so far

@@ -30,8 +30,17 @@ import casadi as ca
 import numpy as np
 
 from flapopt.analysis.periodic import integrate, periodic_orbit, resimulate
-from flapopt.design.declarations import REVERSAL_CLEARANCE, declare_flier, declare_modes
-from flapopt.design.scales import scales_for
+from flapopt.design.declarations import DESIGN_BOUNDS, declare_modes
+from flapopt.design.skeleton import (
+    ANGLES,
+    DEG,
+    HARMONIC_GUESS,
+    START_NATURAL_FREQUENCY,
+    HarmonicKinematics,
+    HoverSkeleton,
+    Loads,
+    harmonic_kinematics,
+)
 from flapopt.errors import InputError, NoPeriodicSolution, check_choice
 from flapopt.model.constants import UP_INERTIAL, G
 from flapopt.model.hinge import OUTPUTS, ArticulatedWingModel
@@ -40,7 +49,6 @@ from flapopt.model.presets import Insect, hawkmoth_ch5
 from flapopt.model.wing import MassProperties, ModalData, SemiEllipse, Wing
 from flapopt.ocp import OCP, Solution
 
-DEG = math.pi / 180.0
 K_REF, C_REF = 1e-4, 1e-7  # N·m/rad, N·m·s/rad
 RESTS = ("constant", "harmonic")
 BEAM_MODE_CENTROID = 0.6553595655420735
@@ -80,10 +88,10 @@ class PassivePitchSpec:
     deviation: bool = False
     deviation_bound: float = math.pi / 4
     rest: str = "constant"
-    hinge_stiffness_bounds: tuple[float, float] = (1e-7, 1e-1)
-    hinge_damping_bounds: tuple[float, float] = (0.0, 1e-4)
-    rest_angle_bounds: tuple[float, float] = (-math.pi / 2, math.pi / 2)
-    natural_frequency_bounds_hz: tuple[float, float] = (1.0, 500.0)
+    hinge_stiffness_bounds: tuple[float, float] = DESIGN_BOUNDS["hinge_stiffness"].bounds
+    hinge_damping_bounds: tuple[float, float] = DESIGN_BOUNDS["hinge_damping"].bounds
+    rest_angle_bounds: tuple[float, float] = DESIGN_BOUNDS["rest_angle"].bounds
+    natural_frequency_bounds_hz: tuple[float, float] = DESIGN_BOUNDS["natural_frequency_hz"].bounds
     added_mass: bool = True
     recheck_rtol: float = 1e-3
     drift_tol: float = 1e-3
@@ -143,50 +151,47 @@ def hawkmoth_with_axis(axis: str = "leading_edge") -> Insect:
     return moth if AXES[axis] == 0 else dataclasses.replace(moth, wing=wing_with_axis_offset(moth.wing, AXES[axis]))
 
 
-class ArticulatedHover:
-    """Common part of the hover problems with solved-for angles: wing, lift, power, periodicity, rechecks.
+class ArticulatedHover(HoverSkeleton):
+    """The hover skeleton with solved-for angles: wing, lift, power, periodicity, rechecks.
 
-    Subclasses declare the angles (:meth:`_angles`) and joint elements (:meth:`_joints`), and may add
-    objective terms (:meth:`_objective`). ``self._rhs`` collects every state's derivative by name.
+    A :class:`~flapopt.design.skeleton.HoverSkeleton` whose wing is
+    :class:`~flapopt.model.hinge.ArticulatedWingModel`. Subclasses declare the angles (:meth:`_angles`)
+    and joint elements (:meth:`_joints`), and may add dynamics (:meth:`_extra_dynamics`) and choose the
+    minimised power (:meth:`power_expression`, :attr:`objective_weights`). ``self._rhs`` collects every
+    state's derivative by name (the re-check integrates them).
     """
 
     name = "articulated hover"
     free: tuple[str, ...] = ()
+    power_output = "minimised_power"
 
     def __init__(self, insect: Insect | None, spec, *, intervals: int = 40, degree: int = 3,
-                 ipopt_options: dict | None = None):
-        self.insect = insect or hawkmoth_ch5()
-        self.spec = spec
-        wing = self.insect.wing
-        if spec.elastic and wing.modes is None:
-            raise InputError(f"spec.elastic=True needs a wing with modal data; {self.insect.name!r} has none")
-        if not spec.elastic:
-            wing = wing.rigid()
+                 ipopt_options: dict | None = None, kernels: str | None = None, compiled: bool | None = None):
+        wing = self._setup_insect(insect, spec)
         self.model = ArticulatedWingModel(wing, self.insect.coefficients, free=self.free, added_mass=spec.added_mass)
         self.n_modes = self.model.n_modes
-        self.scales = scales_for(self.insect)  # typical magnitudes of this flier (flapopt.design.scales)
         self._rhs: dict[str, ca.SX] = {}
         self._out: dict = {}
-        self.ocp = self._declare()
-        self.nlp = self.ocp.transcribe(intervals, degree, grid_offset=REVERSAL_CLEARANCE, ipopt_options=ipopt_options)
+        self._build(intervals, degree, ipopt_options=ipopt_options, kernels=kernels, compiled=compiled)
 
     # -- declaration ---------------------------------------------------------------------------
     def _der(self, ocp: OCP, x, expr):
         ocp.set_der(x, expr)
         self._rhs[ocp.declared(x).name] = ca.SX(expr)
 
-    def _declare(self) -> OCP:
-        s, n, ins = self.spec, self.n_modes, self.insect
-        ocp = OCP(self.name)
-        m_body, f, zeta = declare_flier(ocp, ins)
-        T = ocp.T
-        th, dth, ddth = self._angles(ocp, f)
+    def _declare_kinematics(self, ocp: OCP, flier):
+        return self._angles(ocp, flier.frequency)
+
+    def _declare_wing(self, ocp: OCP, flier, angles) -> Loads:
+        s, n = self.spec, self.n_modes
+        th, dth, ddth = angles
+        f = flier.frequency
         wn, q, dq = declare_modes(ocp, self.model, s, self.scales)
         joints = self._joints(ocp, th, dth, f)
         out = self.model.function(theta=th, dtheta=dth, ddtheta=ddth, q=q, dq=dq, omega_n=wn,
-                                  zeta=ca.repmat(zeta, n, 1), **joints)
+                                  zeta=ca.repmat(flier.damping_ratio, n, 1), **joints)
         self._out = out
-        for i, ang in enumerate(("roll", "pitch", "deviation")):
+        for i, ang in enumerate(ANGLES):
             if ang in self.free:
                 self._der(ocp, ang, ocp.declared(f"{ang}_rate").symbol)
                 self._der(ocp, f"{ang}_rate", out["accelerations"][i])
@@ -195,24 +200,14 @@ class ArticulatedHover:
             self._der(ocp, dq, out["ddq"])
         self._extra_dynamics(ocp, out)
         f_up = ca.dot(out["force_inertial"], ca.DM(UP_INERTIAL))
-        drive = out["p_drive"]
-        ocp.output("drive_power", drive, unit="W")
+        ocp.output("drive_power", out["p_drive"], unit="W")
         ocp.output("vertical_force", f_up, unit="N")
-        ocp.output("aero_power", out["p_aero"], unit="W")
+        ocp.output("power_aero", out["p_aero"], unit="W")
         ocp.output("roll_torque", out["torque_required"][0] + joints["joint_torque"][0], unit="N·m")
         ocp.output("pitch_angle", th[1], unit="rad")
-        lift = ocp.integral(f_up, name="vertical_impulse", unit="N·s", scale=0.5 * ins.body_mass * G / ins.frequency)
-        ocp.subject_to(2.0 * lift / T / (m_body * G) == 1.0, name="lift = weight")
-        self._objective(ocp, out, T)
-        ocp.output("minimised_power", self.power_expression(out), unit="W")  # its RMS: power_rms_nlp
-        ocp.periodic()
-        return ocp
-
-    def _objective(self, ocp: OCP, out, T):
         P = self.power_expression(out)
-        p_s = self.scales.power_W
-        ms = ocp.integral(P * P, name="power_squared", unit="W²·s", scale=p_s**2 / self.insect.frequency)
-        ocp.minimize(ms / T / p_s**2)
+        ocp.output("minimised_power", P, unit="W")  # its RMS: power_rms_nlp
+        return Loads(P, f_up, flier.mass)
 
     def power_expression(self, out):
         """The power whose RMS is minimised (W): the drives' power P_drive."""
@@ -227,45 +222,14 @@ class ArticulatedHover:
     def _joints(self, ocp: OCP, th, dth, f):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    # -- solving -----------------------------------------------------------------------------------
-    @property
-    def variable_names(self) -> list[str]:
-        return self.ocp.names("variable")
-
-    def parameters(self, **values) -> dict:
-        """Fixed-parameter values (kg, Hz, –), the insect's defaults where None; range-checked."""
-        out = {k: float(self.ocp.declared(k).value[0]) if values.get(k) is None else values[k]
-               for k in self.ocp.names("parameter")}
-        unknown = set(values) - set(out)
-        if unknown:
-            raise InputError(f"unknown parameter(s) {sorted(unknown)}; known: {', '.join(out)}")
-        self.nlp.parameter_vector(out)
-        return out
-
-    def solve(self, start=None, *, parameters: dict | None = None, warm: Solution | None = None,
-              fix: dict | None = None, bounds: dict | None = None, max_iter: int | None = None,
-              recheck: bool = True) -> Solution:
-        """One solve (start: a vector from :meth:`start`, a Solution or a dict); adds the rechecks."""
-        pars = self.parameters(**(parameters or {}))
-        if start is None and warm is None:
-            start = self.start(parameters=pars)
-        for nm in (fix or {}):
-            if nm not in self.variable_names:
-                raise InputError(f"fix= takes the static variables {', '.join(self.variable_names)}; got {nm!r}")
-        sol = self.nlp.solve(parameters=pars, guess=start, warm=warm, fix=fix, bounds=bounds, max_iter=max_iter)
-        if sol.converged:
-            sol.summary.update(self.nlp_summary(sol))
-            if recheck:
-                self.recheck(sol)
-        return sol
-
     # -- reading a solution ----------------------------------------------------------------------
-    def power_rms_nlp(self, sol: Solution) -> float:
-        return sol.rms("minimised_power")
+    def kinematics_of(self, sol, frequency_hz: float | None = None) -> None:
+        """None: the pitch (and the actuator's roll) are states, solved for."""
+        return None
 
     def nlp_summary(self, sol: Solution) -> dict:
-        lw = 2 * sol.integral("vertical_impulse") / sol.T / (sol.parameters["body_mass"] * G)
-        out = {"power_rms_W": self.power_rms_nlp(sol), "lift_to_weight": lw, "floquet_max_abs": sol.floquet_max_abs}
+        out = {"power_rms_W": self.power_rms_nlp(sol), "lift_to_weight": self.lift_to_weight_nlp(sol),
+               "floquet_max_abs": sol.floquet_max_abs}
         if "natural_frequency" in sol.variables:
             out["natural_frequency_hz"] = sol.variables["natural_frequency"] / 2 / math.pi
         t, beta = sol.sample("pitch_angle", np.arange(256) * sol.T / 256 + sol.value(self.ocp.at_t0(self.ocp.t)))
@@ -362,21 +326,20 @@ class PassivePitchProblem(ArticulatedHover):
 
     name = "passive pitch hover"
     free = ("pitch",)
+    # the start of the recorded passive-pitch optima (tests, problems/passive_pitch.py): the guessed pitch
+    # 60° rather than the harmonic family's 45°; the start decides which local optimum a solve reaches
+    start_kinematics = {**HARMONIC_GUESS, "pitch_amplitude": 60 * DEG, "natural_frequency": START_NATURAL_FREQUENCY}
 
     def __init__(self, insect: Insect | None = None, spec: PassivePitchSpec | None = None, **kw):
-        super().__init__(insect, spec or PassivePitchSpec(), **kw)
+        spec = spec or PassivePitchSpec()
+        # roll (and the stroke deviation) prescribed harmonics; pitch is solved for (_angles)
+        self.family = HarmonicKinematics(spec.amplitude_bound, spec.deviation_bound,
+                                         angles=("roll", "deviation") if spec.deviation else ("roll",))
+        super().__init__(insect, spec, **kw)
 
     def _angles(self, ocp: OCP, f):
         s = self.spec
-        A = s.amplitude_bound
-        a0 = ocp.variable("roll_amplitude", unit="rad", bounds=(-A, A), guess=60 * DEG)
-        if s.deviation:
-            g0 = ocp.variable("deviation_amplitude", unit="rad", bounds=(-s.deviation_bound, s.deviation_bound))
-            pg = ocp.variable("deviation_phase", unit="rad", bounds=(-4 * math.pi, 4 * math.pi))
-        else:
-            g0, pg = 0.0, 0.0
-        kin = Kinematics(Harmonic(a0, 0.0, f), Harmonic(0.0, 0.0, f), Harmonic(g0, pg, f), 1.0)
-        ang, rate, acc = kin.symbolic(ocp.t)
+        ang, rate, acc = self.family.declare(ocp, f)
         b = ocp.state("pitch", unit="rad", bounds=(-s.pitch_bound, s.pitch_bound))
         db = ocp.state("pitch_rate", unit="rad/s", scale=self.scales.rate)
         return (ca.vertcat(ang[0], b, ang[2]), ca.vertcat(rate[0], db, rate[2]), ca.vertcat(acc[0], 0, acc[2]))
@@ -398,10 +361,11 @@ class PassivePitchProblem(ArticulatedHover):
                 "rest_angle": ca.vertcat(z, r, z), "rest_rate": ca.vertcat(z, dr, z),
                 "joint_damping": ca.vertcat(z, c, z), "joint_torque": ca.DM.zeros(3)}
 
-    def start(self, *, roll_amplitude=60 * DEG, pitch_amplitude=60 * DEG, pitch_phase=math.pi / 2,
-              natural_frequency=2 * math.pi * 100.0, hinge_stiffness=None, hinge_damping=None, rest_angle=0.0,
-              parameters: dict | None = None, iterations: int = 8) -> np.ndarray:
-        """A start: harmonic roll (rad), a guessed pitch β₀ sin(ωt + φ_β) (rad), ω₁ (rad/s).
+    def start(self, *, roll_amplitude=None, pitch_amplitude=None, pitch_phase=None, deviation_amplitude=None,
+              deviation_phase=None, natural_frequency=None, hinge_stiffness=None, hinge_damping=None,
+              rest_angle=0.0, parameters: dict | None = None, iterations: int = 8) -> np.ndarray:
+        """A start: harmonic roll (and deviation) (rad), a guessed pitch β₀ sin(ωt + φ_β) (rad), ω₁ (rad/s);
+        None: :attr:`start_kinematics`.
 
         Without ``hinge_stiffness`` the hinge is fitted: the pitch torque that the guessed (prescribed)
         pitch needs, τ_β(t) from :class:`~flapopt.model.hinge.ArticulatedWingModel`, is least-squares
@@ -409,22 +373,21 @@ class PassivePitchProblem(ArticulatedHover):
         projected onto the collocated dynamics (Newton on the collocation equations).
         """
         s = self.spec
+        v = self._start_values(roll_amplitude=roll_amplitude, pitch_amplitude=pitch_amplitude, pitch_phase=pitch_phase,
+                               deviation_amplitude=deviation_amplitude, deviation_phase=deviation_phase,
+                               natural_frequency=natural_frequency)
         pars = self.parameters(**(parameters or {}))
-        f = pars["frequency_hz"]
-        kin = Kinematics.harmonic(roll_amplitude=roll_amplitude, pitch_amplitude=pitch_amplitude,
-                                  pitch_phase=pitch_phase, frequency=f)
+        kin = harmonic_kinematics(v, pars["frequency_hz"])
         if hinge_stiffness is None:
             hinge_stiffness, hinge_damping, rest_angle = self.fit_hinge(kin)
-        vals = {"roll_amplitude": roll_amplitude, "deviation_amplitude": 0.0, "deviation_phase": 0.0,
-                "hinge_stiffness": float(np.clip(hinge_stiffness, *s.hinge_stiffness_bounds)),
+        vals = {"hinge_stiffness": float(np.clip(hinge_stiffness, *s.hinge_stiffness_bounds)),
                 "hinge_damping": float(np.clip(hinge_damping or 0.0, *s.hinge_damping_bounds)),
-                "rest_angle": rest_angle, "rest_amplitude": pitch_amplitude, "rest_phase": pitch_phase,
-                "natural_frequency": natural_frequency}
-        guess = {k: vals[k] for k in self.variable_names}
+                "rest_angle": rest_angle, "rest_amplitude": v["pitch_amplitude"], "rest_phase": v["pitch_phase"],
+                "natural_frequency": v["natural_frequency"]}
+        guess = {**self.family.guess(v, pars["frequency_hz"]), **{k: vals[k] for k in self.variable_names if k in vals}}
         guess["pitch"] = lambda tt: kin.evaluate(tt)["angles"][:, 1]
         guess["pitch_rate"] = lambda tt: kin.evaluate(tt)["rates"][:, 1]
-        w = self.nlp.initial_guess(guess, pars)
-        return self.nlp.consistent_states(w, self.nlp.parameter_vector(pars), iterations=iterations)
+        return self._start_vector(guess, pars, iterations=iterations)
 
     def fit_hinge(self, kin: Kinematics, n: int = 200) -> tuple[float, float, float]:
         """(k_h, c_h, β_r) of the linear hinge that best supplies the pitch torque of prescribed ``kin``

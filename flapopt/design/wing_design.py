@@ -1,8 +1,9 @@
-"""Co-design of the wing structure and the hover kinematics for minimum power (issue 14, phase 2).
+"""Co-design of the wing structure and the hover kinematics for minimum power.
 
 The hover problem of the seed (Eq. 5.16–5.19, :mod:`flapopt.design.hover`) treats ω₁ as a free knob
-with a fixed mode shape; here the knob is the structure itself. Declared on :class:`flapopt.ocp.OCP`
-and read top to bottom in :meth:`WingDesignProblem._declare`::
+with a fixed mode shape; here the knob is the structure itself. Declared on :class:`flapopt.ocp.OCP` by the
+hover skeleton (:class:`flapopt.design.skeleton.HoverSkeleton`), the flier, wing and limits in
+:class:`WingDesignProblem`'s ``_declare_flier``, ``_declare_wing`` and ``_declare_limits``::
 
     minimise   P_RMS² = (1/T) ∫ P(t)² dt                         (Eq. 5.16; or mean positive / peak power)
     over       harmonic kinematics α₀, β₀, φ_β, γ₀, φ_γ           (Eq. 5.16)
@@ -44,8 +45,18 @@ import math
 import casadi as ca
 import numpy as np
 
-from flapopt.design.declarations import PARAMETER_RANGES, REVERSAL_CLEARANCE
-from flapopt.design.hover import DEG, canonical_harmonic
+from flapopt.design.declarations import PARAMETER_RANGES, Flier
+from flapopt.design.declarations import natural_frequency_bounds_hz as natural_frequency_bounds_hz_for
+from flapopt.design.hover import canonical_harmonic
+from flapopt.design.skeleton import (
+    DEG,
+    HARMONIC_GUESS,
+    WING_POWER_OBJECTIVES,
+    HarmonicKinematics,
+    HoverSkeleton,
+    Loads,
+    harmonic_kinematics,
+)
 from flapopt.design.wing_structure import (
     MapSource,
     RigidSource,
@@ -55,22 +66,23 @@ from flapopt.design.wing_structure import (
     with_materials,
 )
 from flapopt.errors import InputError, check_choice
-from flapopt.model.constants import UP_INERTIAL, G
+from flapopt.model.constants import UP_INERTIAL
 from flapopt.model.design_model import DesignWingModel
-from flapopt.model.kinematics import Harmonic, Kinematics
 from flapopt.model.wing import Wing
 from flapopt.model.wing_definition import WingDefinition
 from flapopt.ocp import OCP, Solution
 
-OBJECTIVES = ("rms", "mean_positive", "peak")
+OBJECTIVES = WING_POWER_OBJECTIVES
 DESIGNS = ("structure", "stiffness", "rigid")
-STRAIN_FACTOR_RANGE = (1e-4, 1.0)
+MODES_RANGE = (1, 6)
+"""Modes of a co-designed wing in the dynamics: the strain bound is 2ⁿ linear constraints per node."""
+STRAIN_FACTOR_RANGE = PARAMETER_RANGES["strain_limit_factor"]
 """Allowed ``strain_limit_factor`` (-): a margin below the material's limit, never above it."""
 DEFLECTION_LIMIT = 0.15
 """Default bound on the mass-weighted RMS deflection √(Σ_k q_k²/m_w), as a fraction of the span (-): the
 linear modal model and the rigid-wing aerodynamics hold for small deflections only; the seed's own Table 5.2
 optimum deflects 0.127 R by this measure (``docs/conventions.md``)."""
-DEFLECTION_LIMIT_RANGE = (1e-3, 10.0)
+DEFLECTION_LIMIT_RANGE = PARAMETER_RANGES["deflection_limit"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,8 +123,9 @@ class DesignSpec:
 
     def __post_init__(self):
         check_choice("objective", self.objective, OBJECTIVES)
-        if isinstance(self.n_modes, bool) or int(self.n_modes) != self.n_modes or not 1 <= self.n_modes <= 6:
-            raise InputError(f"n_modes must be an integer in 1..6 (2ⁿ strain constraints per node), "
+        lo, hi = MODES_RANGE
+        if isinstance(self.n_modes, bool) or int(self.n_modes) != self.n_modes or not lo <= self.n_modes <= hi:
+            raise InputError(f"n_modes must be an integer in {lo}..{hi} (2ⁿ strain constraints per node), "
                              f"got {self.n_modes!r}")
         for name, hi in (("amplitude_bound", math.pi), ("deviation_bound", math.pi)):
             v = getattr(self, name)
@@ -144,8 +157,12 @@ def fuselage_mass(definition: WingDefinition) -> float:
     return m
 
 
-class WingDesignProblem:
+class WingDesignProblem(HoverSkeleton):
     """The co-design problem of one wing and one material pair; built once, solved many times.
+
+    A :class:`~flapopt.design.skeleton.HoverSkeleton` (harmonic kinematics, lift = weight, objective,
+    starts, solves) whose flier is the fuselage plus two designed wings, and whose wing is
+    :class:`flapopt.model.design_model.DesignWingModel` fed by the structure's modal data.
 
     Parameters
     ----------
@@ -171,6 +188,11 @@ class WingDesignProblem:
     kernels : str, optional
         As :class:`flapopt.ocp.Collocation`.
     """
+
+    name = "wing co-design"
+    # the start kinematics of the recorded co-design optima (tests, problems/wing_design.py): a 60° pitch
+    # instead of the harmonic family's 45° guess; the start decides which local optimum a solve reaches
+    start_kinematics = {**HARMONIC_GUESS, "pitch_amplitude": 60 * DEG}
 
     def __init__(self, definition: WingDefinition, materials=None, *, design: str = "structure",
                  box: dict | None = None, natural_frequency_bounds_hz=None, spec: DesignSpec | None = None,
@@ -206,7 +228,7 @@ class WingDesignProblem:
                                  "definition's structure")
             if design == "stiffness":
                 f = definition.flier.frequency
-                b = natural_frequency_bounds_hz or (f / 25.0, 20.0 * f)
+                b = natural_frequency_bounds_hz or natural_frequency_bounds_hz_for(f)
                 self.material = "stiffness-scaled " + definition.membrane.material.name
                 self.source = StiffnessSource(definition, b, n_modes=n, mesh_size=mesh_size)
             else:
@@ -224,10 +246,13 @@ class WingDesignProblem:
             self.strain_limits["membrane"] = self.definition.membrane.material.strain_limit
             if self.definition.strut is not None:
                 self.strain_limits["strut"] = self.definition.strut.material.strain_limit
+        self.family = HarmonicKinematics(self.spec.amplitude_bound, self.spec.deviation_bound)
+        self.smoothing_W = self.spec.smoothing_W
         self._scales()
-        self.ocp = self._declare()
-        self.nlp = self.ocp.transcribe(intervals, degree, grid_offset=REVERSAL_CLEARANCE,
-                                       ipopt_options=ipopt_options, kernels=kernels)
+        # the objective's power scale is this wing's rigid power, the lift's the definition's flier
+        self.power_scale = self.p_ref
+        self.reference_mass, self.reference_frequency = self.flier.body_mass, self.flier.frequency
+        self._build(intervals, degree, ipopt_options=ipopt_options, kernels=kernels)
 
     def with_box(self, box: dict, **changes) -> WingDesignProblem:
         """The same problem (wing, materials, spec, grid) on another design box (``design="structure"``);
@@ -246,8 +271,7 @@ class WingDesignProblem:
         self._structure0 = out
         f = self.flier.frequency
         a1 = float(np.linalg.norm(out["a"][:2])) if self.n_modes else 0.0
-        kin = Kinematics.harmonic(roll_amplitude=60 * DEG, pitch_amplitude=45 * DEG, pitch_phase=math.pi / 2,
-                                  frequency=f)
+        kin = harmonic_kinematics(HARMONIC_GUESS, f)  # Table 4.1's kinematics
         t = np.linspace(0.0, 1.0 / f, 64, endpoint=False)
         k = kin.evaluate(t)
         e = np.zeros((t.size, 0))
@@ -263,20 +287,31 @@ class WingDesignProblem:
         res = self.source.function(**{v.name: values.get(v.name, v.guess) for v in self.source.variables})
         return {k: np.asarray(res[k], float).ravel() for k in res}
 
-    # -- the problem, top to bottom ---------------------------------------------------------
-    def _declare(self) -> OCP:
-        s, n, fl = self.spec, self.n_modes, self.flier
-        ocp = OCP("wing co-design")
+    # -- the problem: flier, wing and limits of the skeleton's declaration ---------------------------
+    @property
+    def objective_weights(self) -> dict:
+        return {self.spec.objective: 1.0}
+
+    def _declare_flier(self, ocp: OCP) -> Flier:
+        """The fixed parameters: frequency, fuselage mass (the wings are designed), ζ, f_ε, δ/R; one wingbeat."""
+        s, fl = self.spec, self.flier
         f = ocp.parameter("frequency_hz", value=fl.frequency, unit="Hz", bounds=PARAMETER_RANGES["frequency_hz"])
-        m_fus = ocp.parameter("fuselage_mass", value=self.fuselage_mass, unit="kg", bounds=(1e-9, 10.0))
+        self._fuselage = ocp.parameter("fuselage_mass", value=self.fuselage_mass, unit="kg",
+                                       bounds=PARAMETER_RANGES["fuselage_mass"])
         zeta = ocp.parameter("damping_ratio", value=self.definition.damping_ratio,
                              bounds=PARAMETER_RANGES["damping_ratio"])
-        f_eps = ocp.parameter("strain_limit_factor", value=s.strain_limit_factor, bounds=STRAIN_FACTOR_RANGE)
-        f_def = ocp.parameter("deflection_limit", value=s.deflection_limit, bounds=DEFLECTION_LIMIT_RANGE)
+        self._strain_factor = ocp.parameter("strain_limit_factor", value=s.strain_limit_factor,
+                                            bounds=PARAMETER_RANGES["strain_limit_factor"])
+        self._deflection = ocp.parameter("deflection_limit", value=s.deflection_limit,
+                                         bounds=PARAMETER_RANGES["deflection_limit"])
         ocp.set_horizon(1.0 / f)
-        T = ocp.T
-        th, dth, ddth = self._kinematics(ocp, f)
-        # the structure: design variables, and the modal data they give (point equalities)
+        return Flier(f, zeta)
+
+    def _declare_wing(self, ocp: OCP, flier: Flier, angles) -> Loads:
+        """The structure's design variables and the modal data they give (point equalities), the modal
+        states and dynamics; the wings' mass is carried too."""
+        n = self.n_modes
+        th, dth, ddth = angles
         x = [ocp.variable(v.name, unit=v.unit, bounds=(v.lower, v.upper), scale=v.scale, guess=v.guess)
              for v in self.source.variables]
         st = self.source.function.call(x)
@@ -296,11 +331,12 @@ class WingDesignProblem:
             mv[key] = ocp.variable(names[key], sizes[key], unit=units[key], scale=scale, guess=val,
                                    bounds=(0.0, None) if key in ("omega", "mass") else None)
             ocp.subject_to((mv[key] - st[i]) / ca.DM(scale) == 0, name=f"{names[key]} = structure")
+        self._modal = mv
         e = ca.SX(0, 1)
         q = ocp.state("q", n, unit="√kg·m", scale=self.q_ref) if n else e
         dq = ocp.state("dq", n, unit="√kg·m/s", scale=self.dq_ref) if n else e
         out = self.model.function(theta=th, dtheta=dth, ddtheta=ddth, q=q, dq=dq, omega_n=mv.get("omega", e),
-                                  zeta=ca.repmat(zeta, n, 1), a=mv.get("a", e), inertia=mv["inertia"])
+                                  zeta=ca.repmat(flier.damping_ratio, n, 1), a=mv.get("a", e), inertia=mv["inertia"])
         if n:
             ocp.set_der(q, dq)
             ocp.set_der(dq, out["ddq"])  # Eq. 5.1 with the designed ω_k, a_k, inertia
@@ -312,72 +348,39 @@ class WingDesignProblem:
         ocp.output("power_rigid", P_rigid, unit="W")  # the same wing made rigid (same mass), same kinematics
         ocp.output("vertical_force", f_up, unit="N")
         ocp.output("power_aero", out["p_aero"], unit="W")
-        m_total = m_fus + 2.0 * mv["mass"]
+        m_total = self._fuselage + 2.0 * mv["mass"]  # Eq. 5.19 with the wings' own mass
         ocp.output("total_mass", m_total, unit="kg")
-        # Eq. 5.19 with the wings' own mass: two wings carry the fuselage and themselves
-        w_ref = self.flier.body_mass * G
-        lift = ocp.integral(f_up, name="vertical_impulse", unit="N·s", scale=0.5 * w_ref / fl.frequency)
-        ocp.subject_to(2.0 * lift / T / (m_total * G) == 1.0, name="lift = weight")
-        # strains: Σ|q_k| ε̂_k ≤ f_ε ε_limit as 2ⁿ sign patterns, scaled by the limit (Eq. 2.26–2.28)
+        return Loads(P, f_up, m_total)
+
+    def _declare_limits(self, ocp: OCP, loads: Loads) -> None:
+        """Strains Σ|q_k| ε̂_k ≤ f_ε ε_limit (as 2ⁿ sign patterns, scaled by the limit; Eq. 2.26–2.28) and
+        small deflections ∫ w² dm = Σ q_k² (mass-normalised modes, Eq. 2.9) ≤ (δ R)² m_w."""
+        n, mv = self.n_modes, self._modal
+        q = ocp.declared("q").symbol if n else ca.SX(0, 1)
         signs = np.array(list(itertools.product((1.0, -1.0), repeat=n)))
         for part, lim in self.strain_limits.items():
             eps = mv["membrane_strain" if part == "membrane" else "strut_strain"]
             g = ca.mtimes(ca.DM(signs), q * eps) / lim
-            ocp.subject_to(g - f_eps <= 0, name=f"{part} strain <= limit")
+            ocp.subject_to(g - self._strain_factor <= 0, name=f"{part} strain <= limit")
             ocp.output(f"{part}_strain", ca.dot(ca.fabs(q), eps), unit="-")
-        # small deflections: ∫ w² dm = Σ q_k² (mass-normalised modes, Eq. 2.9) ≤ (δ R)² m_w
         if n:
             R = self.definition.planform.span
-            ocp.subject_to(ca.sumsqr(q) / (mv["mass"] * R * R) - f_def**2 <= 0, name="deflection <= limit")
+            ocp.subject_to(ca.sumsqr(q) / (mv["mass"] * R * R) - self._deflection**2 <= 0, name="deflection <= limit")
             ocp.output("deflection_rms", ca.sqrt(ca.sumsqr(q) / mv["mass"]), unit="m")
-        # Eq. 5.16 (and the alternative measures of the seed's discussion)
-        pr = self.p_ref
-        if s.objective == "rms":
-            J = ocp.integral(P * P, name="power_squared", unit="W²·s", scale=pr**2 / fl.frequency) / T / pr**2
-        elif s.objective == "mean_positive":
-            drive = -P
-            pos = 0.5 * (drive + ca.sqrt(drive * drive + s.smoothing_W**2))
-            J = ocp.integral(pos, name="positive_power", unit="J", scale=pr / fl.frequency) / T / pr
-        else:
-            pk = ocp.variable("peak_power", unit="W", bounds=(0.0, None), scale=pr, guess=2 * pr)
-            ocp.subject_to(P - pk <= 0, name="power <= peak")
-            ocp.subject_to(-P - pk <= 0, name="-power <= peak")
-            J = pk / pr
-        ocp.minimize(J)
-        ocp.periodic()
-        return ocp
-
-    def _kinematics(self, ocp: OCP, f):
-        """Harmonic (θ, θ̇, θ̈) (3,) of Eq. 5.16, as :class:`~flapopt.design.hover.HoverProblem`'s family."""
-        A, Ad, ph = self.spec.amplitude_bound, self.spec.deviation_bound, 4 * math.pi
-        a0 = ocp.variable("roll_amplitude", unit="rad", bounds=(-A, A), guess=60 * DEG)
-        b0 = ocp.variable("pitch_amplitude", unit="rad", bounds=(-A, A), guess=45 * DEG)
-        pb = ocp.variable("pitch_phase", unit="rad", bounds=(-ph, ph), guess=math.pi / 2)
-        g0 = ocp.variable("deviation_amplitude", unit="rad", bounds=(-Ad, Ad))
-        pg = ocp.variable("deviation_phase", unit="rad", bounds=(-ph, ph))
-        kin = Kinematics(Harmonic(a0, 0.0, f), Harmonic(b0, pb, f), Harmonic(g0, pg, f), 1.0)
-        return kin.symbolic(ocp.t)
 
     # -- starts and solves --------------------------------------------------------------------------
     @property
     def design_names(self) -> list[str]:
         return [v.name for v in self.source.variables]
 
-    def parameters(self, *, strain_limit_factor: float | None = None, deflection_limit: float | None = None,
-                   damping_ratio: float | None = None, fuselage_mass: float | None = None,
-                   frequency_hz: float | None = None) -> dict:
-        """Fixed-parameter values, the defaults where not given; range-checked (InputError)."""
-        vals = {"strain_limit_factor": strain_limit_factor, "deflection_limit": deflection_limit,
-                "damping_ratio": damping_ratio, "fuselage_mass": fuselage_mass, "frequency_hz": frequency_hz}
-        out = {k: float(self.ocp.declared(k).value[0]) if v is None else float(v) for k, v in vals.items()}
-        self.nlp.parameter_vector(out)
-        return out
-
-    def start(self, *, design: dict | None = None, roll_amplitude=60 * DEG, pitch_amplitude=60 * DEG,
-              pitch_phase=math.pi / 2, deviation_amplitude=0.0, deviation_phase=0.0,
-              parameters: dict | None = None) -> np.ndarray:
-        """A start vector: harmonic kinematics (rad), design values (SI; default the box centre), the modal data
-        of that design and the periodic modal states of those kinematics (collocation equations solved)."""
+    def start(self, *, design: dict | None = None, roll_amplitude=None, pitch_amplitude=None, pitch_phase=None,
+              deviation_amplitude=None, deviation_phase=None, parameters: dict | None = None) -> np.ndarray:
+        """A start vector: harmonic kinematics (rad; None: :attr:`start_kinematics`), design values (SI; default
+        the box centre), the modal data of that design and the periodic modal states of those kinematics
+        (collocation equations solved)."""
+        kin = self._start_values(roll_amplitude=roll_amplitude, pitch_amplitude=pitch_amplitude,
+                                 pitch_phase=pitch_phase, deviation_amplitude=deviation_amplitude,
+                                 deviation_phase=deviation_phase)
         pars = self.parameters(**(parameters or {}))
         dv = {v.name: v.guess for v in self.source.variables}
         for k, val in (design or {}).items():
@@ -385,47 +388,21 @@ class WingDesignProblem:
                 raise InputError(f"design: {k!r} is not a design variable ({', '.join(dv)})")
             dv[k] = float(val)
         st = self.evaluate_structure(dv)
-        guess = {"roll_amplitude": roll_amplitude, "pitch_amplitude": pitch_amplitude, "pitch_phase": pitch_phase,
-                 "deviation_amplitude": deviation_amplitude, "deviation_phase": deviation_phase, **dv,
-                 "wing_mass": st["mass"], "inertia": st["inertia"]}
+        guess = {**self.family.guess(kin, pars["frequency_hz"]), **dv, "wing_mass": st["mass"],
+                 "inertia": st["inertia"]}
         if self.n_modes:
             guess.update(omega=st["omega"], modal_a=st["a"], membrane_strain_per_q=st["membrane_strain"])
         if "strut" in self.strain_limits:
             guess["strut_strain_per_q"] = st["strut_strain"]
-        if self.spec.objective == "peak":
-            guess["peak_power"] = 2 * self.p_ref
-        w = self.nlp.initial_guess(guess, pars)
-        return self.nlp.consistent_states(w, self.nlp.parameter_vector(pars)) if self.n_modes else w
-
-    def solve(self, start=None, *, parameters: dict | None = None, warm: Solution | None = None,
-              fix: dict | None = None, bounds: dict | None = None, max_iter: int | None = None,
-              recheck: bool = False) -> Solution:
-        """One solve (start: a vector of :meth:`start`, a Solution or a dict); ``recheck`` adds the fresh-FE,
-        time-domain check (:meth:`recheck`)."""
-        pars = self.parameters(**(parameters or {}))
-        if start is None and warm is None:
-            start = self.start(parameters=pars)
-        sol = self.nlp.solve(parameters=pars, guess=start, warm=warm, fix=fix, bounds=bounds, max_iter=max_iter)
-        if sol.converged:
-            sol.summary["power_rms_W"] = self.power_rms_nlp(sol)
-            if recheck:
-                self.recheck(sol)
-        return sol
+        return self._start_vector(guess, pars, consistent=bool(self.n_modes))
 
     # -- reading a solution -------------------------------------------------------------------------
     def design_of(self, sol) -> dict[str, float]:
         """The structural design values (SI) of a solution."""
         return {k: float(sol.variables[k]) for k in self.design_names}
 
-    def kinematics_of(self, sol) -> Kinematics:
-        P, f = sol.variables, sol.parameters["frequency_hz"]
-        return Kinematics.harmonic(roll_amplitude=P["roll_amplitude"], pitch_amplitude=P["pitch_amplitude"],
-                                   pitch_phase=P["pitch_phase"], deviation_amplitude=P["deviation_amplitude"],
-                                   deviation_phase=P["deviation_phase"], frequency=f)
-
-    def power_rms_nlp(self, sol: Solution, output: str = "power") -> float:
-        """P_RMS (W) by the NLP's quadrature (``"power_rigid"``: the same wing rigid, same kinematics)."""
-        return sol.rms(output)
+    def carried_mass(self, sol) -> float:
+        return self.total_mass(sol)
 
     def total_mass(self, sol) -> float:
         """Fuselage + two designed wings (kg)."""

@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from flapopt.design.hover import DEG
+from flapopt.design.skeleton import DEG
 from flapopt.design.wing_design import WingDesignProblem, summarise
 from flapopt.design.wing_structure import MATERIAL_PAIRS
 from flapopt.errors import InputError
@@ -149,9 +149,10 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
     pars = problem.parameters(**(parameters or {}))
     tasks = [(dv, dict(k)) for dv in design_grid(problem, levels) for k in kinematics]
 
-    def solve(task):
+    def solve(task):  # the starts are compared by objective and stability; the best is re-checked below
         dv, kin = task
-        return problem.solve(problem.start(design=dv, parameters=pars, **kin), parameters=pars, max_iter=max_iter)
+        return problem.solve(problem.start(design=dv, parameters=pars, **kin), parameters=pars, max_iter=max_iter,
+                             recheck=False)
 
     sols = solve_many(solve, tasks, nlp=problem.nlp, workers=workers)
     cands = [_record(problem, s, dv, kin) for s, (dv, kin) in zip(sols, tasks, strict=True)]
@@ -188,7 +189,7 @@ def _branch(problem: WingDesignProblem, pars: dict, kin: dict, points: int, max_
         left = ok[i - 1].objective if i else math.inf
         right = ok[i + 1].objective if i + 1 < len(ok) else math.inf
         if r.objective <= left and r.objective <= right:
-            sol = problem.solve(r, parameters=pars, max_iter=max_iter)
+            sol = problem.solve(r, parameters=pars, max_iter=max_iter, recheck=False)
             out.append(_record(problem, sol, {v.name: r.sweep_value}, {"from": "branch"}))
     return out
 
@@ -203,7 +204,7 @@ def _refine(problem: WingDesignProblem, sol: Solution, pars: dict, factor: float
         design = prob.design_of(cur)
         box = {k: (max(lo, design[k] / factor), min(hi, design[k] * factor)) for k, (lo, hi) in full.items()}
         new = problem.with_box(box, **extra)
-        res = new.solve(cur, parameters=pars, max_iter=max_iter)
+        res = new.solve(cur, parameters=pars, max_iter=max_iter, recheck=False)
         n += 1
         if not (res.converged and res.stable):
             return cur, prob, n  # keep the last good optimum (its grid is problem.nlp.N): the refined solve failed

@@ -30,7 +30,14 @@ import casadi as ca
 import numpy as np
 
 from flapopt.errors import InputError
-from flapopt.fem.design_map import UNITS, DesignMap, build_design_map, design_variables
+from flapopt.fem.design_map import (
+    UNITS,
+    DesignMap,
+    build_design_map,
+    check_design_variables,
+    design_variables,
+    sized_definition,
+)
 from flapopt.fem.strut_study import with_strut
 from flapopt.fem.wing_modes import WingModes, wing_modes
 from flapopt.model.materials import material
@@ -92,12 +99,10 @@ def with_materials(defn: WingDefinition, membrane: str, strut: str, *, strut_dia
 def default_box(defn: WingDefinition, variables=("membrane_thickness", "strut_diameter")) -> dict:
     """Design box (SI) scaled to the wing: membrane thickness t_ref/3 … 4 t_ref, strut diameter
     0.2 % … 3 % of the span (for the hawkmoth 0.10 … 1.56 mm), other variables ×/÷ 2."""
-    cur = design_variables(defn)
+    cur = check_design_variables(defn, variables)
     R = defn.planform.span
     box = {}
     for k in variables:
-        if k not in cur:
-            raise InputError(f"design variable {k!r} is not one of this wing's: {', '.join(cur)}")
         if k == "membrane_thickness":
             box[k] = (cur[k] / 3.0, 4.0 * cur[k])
         elif k == "strut_diameter":
@@ -153,7 +158,7 @@ class MapSource:
             clipped[k] = (lo, float(hi))
         cur = design_variables(definition)
         mid = {k: math.sqrt(lo * hi) for k, (lo, hi) in clipped.items()}
-        centre = dataclasses.replace(definition) if not mid else _definition_at(definition, mid)
+        centre = dataclasses.replace(definition) if not mid else sized_definition(definition, mid)
         self.map: DesignMap = build_design_map(centre, clipped, n_modes=n_modes, mesh_size=mesh_size,
                                                **(map_options or {}))
         self.n_modes = n_modes
@@ -169,7 +174,7 @@ class MapSource:
 
     def definition_at(self, values: dict) -> WingDefinition:
         """The wing definition at design values (SI), materials kept by name."""
-        return _definition_at(self.definition, values)
+        return sized_definition(self.definition, values)
 
     def check_definition(self, values: dict) -> WingDefinition:
         """The definition whose planform and mass properties the re-check uses: the designed wing."""
@@ -278,25 +283,3 @@ def _manufacturing_minima(defn: WingDefinition) -> dict:
     if defn.strut is not None and defn.strut.material_ref in MANUFACTURING_MINIMUM["strut_diameter"]:
         out["strut_diameter"] = MANUFACTURING_MINIMUM["strut_diameter"][defn.strut.material_ref]
     return out
-
-
-def _definition_at(defn: WingDefinition, values: dict) -> WingDefinition:
-    """Thickness and section changed (materials kept by name, so a written file names its table rows)."""
-    cur = design_variables(defn)
-    unknown = sorted(set(values) - set(cur))
-    if unknown:
-        raise InputError(f"unknown design variable(s) {', '.join(unknown)}; this wing has {', '.join(cur)}")
-    allowed = {"membrane_thickness", "strut_diameter", "strut_wall", "strut_width", "strut_thickness"}
-    other = sorted(set(values) - allowed)
-    if other:
-        raise InputError(f"design variable(s) {', '.join(other)} change a material; the co-design takes materials "
-                         "from the table (choose a material pair)")
-    attr = {"strut_diameter": "diameter", "strut_wall": "wall", "strut_width": "width",
-            "strut_thickness": "thickness"}
-    strut = {attr[k]: float(v) for k, v in values.items() if k in attr}
-    t = values.get("membrane_thickness")
-    new = defn.with_structure(membrane_thickness=None if t is None else float(t), **strut)
-    if defn.membrane.material_ref is not None:  # with_structure keeps the reference unless the material changes
-        new = dataclasses.replace(new, membrane=dataclasses.replace(new.membrane,
-                                                                    material_ref=defn.membrane.material_ref))
-    return new
