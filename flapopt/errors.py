@@ -8,13 +8,13 @@ goes wrong *after* the input was accepted has its own kind (the CLI: exit status
 :class:`NoPeriodicSolution`
     The physics has no (unique) periodic solution for these inputs, e.g. a wing at a
     parametric resonance.
-:class:`SolverFailure`
-    A solve that had to converge did not (a failed solve inside a batch or a sweep is a
-    :class:`flapopt.ocp.Solution` with its status instead, never an exception).
 :class:`CompilerUnavailable`
     Compiled kernels were requested explicitly (``compiled="required"``) and no C compiler works.
 :class:`ComputeError`
     A computation on accepted input failed or went non-finite.
+
+A solve that does not converge is no exception: it returns a :class:`flapopt.ocp.Solution`
+with its status, so that a batch or a sweep goes on and the caller decides.
 """
 
 from __future__ import annotations
@@ -44,12 +44,6 @@ class NoPeriodicSolution(FlapoptRuntimeError):
     """The physics has no unique periodic solution (e.g. a Floquet multiplier equals 1)."""
 
     kind = "no periodic solution"
-
-
-class SolverFailure(FlapoptRuntimeError):
-    """A solve that had to converge did not."""
-
-    kind = "solver failure"
 
 
 class CompilerUnavailable(FlapoptRuntimeError):
@@ -180,40 +174,6 @@ def _path_check(check):
 
 
 @_path_check
-def check_output_file(name: str, path) -> Path:
-    """Return ``path`` as a :class:`~pathlib.Path` if a file can be written there, else raise.
-
-    Probes before any work is done (so a typo costs no solve): the parent directory must exist
-    and be a directory, ``path`` must not be a directory, and opening it for appending must
-    succeed (a file created by the probe is removed again). A full disk shows only on the real
-    write: that is a runtime fault, not bad input. New writers use
-    :func:`flapopt.outputs.check_output_target`, which also leaves devices and FIFOs alone.
-    """
-    if path is None or not str(path).strip():
-        raise InputError(f"{name}: an empty value was given; name a file")
-    p = Path(path)
-    parent = p.parent if str(p.parent) else Path(".")
-    if p.is_dir():
-        raise InputError(f"{name} {str(p)!r} is a directory; give a file name")
-    if not parent.exists():
-        raise InputError(f"{name} {str(p)!r}: directory {str(parent)!r} does not exist")
-    if not parent.is_dir():
-        raise InputError(f"{name} {str(p)!r}: {str(parent)!r} is not a directory")
-    existed = p.exists()
-    try:
-        with open(p, "ab"):
-            pass
-    except OSError as exc:
-        raise InputError(f"{name} {str(p)!r}: cannot write ({exc.strerror or exc})") from exc
-    if not existed:
-        try:
-            p.unlink()
-        except OSError:  # pragma: no cover - we just created it
-            pass
-    return p
-
-
-@_path_check
 def check_output_dir(name: str, path) -> Path:
     """Create the directory ``path`` (with parents) and check a file can be written in it.
 
@@ -237,34 +197,6 @@ def check_output_dir(name: str, path) -> Path:
     except OSError as exc:
         raise InputError(f"{name} {str(p)!r}: cannot write there ({exc.strerror or exc})") from exc
     return p
-
-
-@_path_check
-def check_input_file(name: str, path) -> Path:
-    """Return ``path`` if it is an existing, readable regular file; else raise naming it."""
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"{name} {str(p)!r}: file not found")
-    if p.is_dir():
-        raise InputError(f"{name} {str(p)!r} is a directory, not a file")
-    if not p.is_file():
-        raise InputError(f"{name} {str(p)!r} is not a regular file (a device or a pipe?)")
-    try:
-        with open(p, "rb"):
-            pass
-    except OSError as exc:
-        raise InputError(f"{name} {str(p)!r}: cannot read ({exc.strerror or exc})") from exc
-    return p
-
-
-def decode_utf8(where: str, data: bytes) -> str:
-    """``data`` decoded as UTF-8, or :class:`InputError` naming the line and the bad byte."""
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        raise InputError(f"{where}, line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); "
-                         "save the file as UTF-8") from None
 
 
 @contextlib.contextmanager

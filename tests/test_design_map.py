@@ -12,7 +12,13 @@ import numpy as np
 import pytest
 
 from flapopt.errors import InputError
-from flapopt.fem.design_map import DesignMap, build_design_map, design_variables
+from flapopt.fem.design_map import (
+    DesignMap,
+    build_design_map,
+    check_design_variables,
+    design_variables,
+    sized_definition,
+)
 from flapopt.fem.strut_study import with_strut
 from flapopt.fem.wing_modes import wing_modes
 from flapopt.model.presets import preset_definition
@@ -218,6 +224,23 @@ def test_bad_boxes_and_values(dmap, strut_wing):
     with pytest.raises(InputError, match="this wing has"):
         build_design_map(dataclasses.replace(strut_wing, strut=None), {"strut_diameter": (3e-4, 5e-4)},
                          cache=False)
+
+
+def test_one_check_of_design_variable_names(strut_wing):
+    """check_design_variables is the one check; sized_definition keeps the materials by name."""
+    with pytest.raises(InputError, match="design box: unknown variable 'strut_wall'; this wing has"):
+        check_design_variables(strut_wing, ["strut_wall"], where="design box")
+    with pytest.raises(InputError, match="unknown design variables 'a', 'b'; this wing has"):
+        check_design_variables(strut_wing, {"a": 1, "b": 2, "strut_diameter": 1e-4})
+    with pytest.raises(InputError, match="'membrane_density' change a material"):
+        check_design_variables(strut_wing, ["membrane_density"], sizes_only=True)
+    assert check_design_variables(strut_wing, ["strut_diameter"], sizes_only=True) == design_variables(strut_wing)
+    new = sized_definition(strut_wing, {"membrane_thickness": 30e-6, "strut_diameter": 5e-4})
+    assert (new.membrane.thickness, new.strut.diameter) == (30e-6, 5e-4)
+    assert new.membrane.material == strut_wing.membrane.material and new.strut.material_ref == "cfrp-ud-t300"
+    assert new.membrane.material_ref == strut_wing.membrane.material_ref
+    with pytest.raises(InputError, match="change a material"):
+        sized_definition(strut_wing, {"strut_density": 1500.0})
 
 
 def test_rectangular_strut_section_map_against_fe():

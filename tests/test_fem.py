@@ -11,6 +11,7 @@ import pytest
 from flapopt.cli import main
 from flapopt.errors import InputError
 from flapopt.fem.plate import (
+    DENSE_LIMIT,
     frequency_for_youngs_modulus,
     mesh_planform,
     modal_analysis,
@@ -115,6 +116,18 @@ def test_convergence_order_argyris_square():
 # --------------------------------------------------------------------------------------------
 # Mass normalisation, a_k and b_k
 # --------------------------------------------------------------------------------------------
+def test_arpack_solves_are_reproducible_to_the_last_bit():
+    """Above the dense limit the eigen-solve is ARPACK's; its start vector is fixed (its default is random).
+
+    Morley at h = 3 mm: 490 free DOFs, beyond DENSE_LIMIT; with the random start the two runs differ."""
+    pf = SemiEllipse.from_mean_chord(51.9e-3, 18.26e-3)
+    runs = [modal_analysis(pf, thickness=41e-6, density=1200.0, youngs_modulus=1e9, poisson_ratio=0.0, n_modes=3,
+                           mesh_size=3e-3, element="morley") for _ in range(2)]
+    assert DENSE_LIMIT < 490
+    np.testing.assert_array_equal(runs[0].natural_frequency, runs[1].natural_frequency)
+    np.testing.assert_array_equal(runs[0].a, runs[1].a)
+
+
 @pytest.mark.parametrize("element", ["argyris", "morley"])
 def test_mass_normalisation(element):
     r = modal_analysis(triangle_planform(0.05, 0.02), thickness=0.2e-3, density=1500.0, youngs_modulus=5e9,

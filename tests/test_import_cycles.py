@@ -1,4 +1,4 @@
-"""No import cycles: imports flow one way, imports inside functions included (issue 21).
+"""No import cycles: imports flow one way, imports inside functions included.
 
 import-linter's contracts (``tests/test_architecture.py``) order the layers; within a layer
 two modules may still import each other, often hidden by an import inside a function.
@@ -7,7 +7,8 @@ imports under ``if TYPE_CHECKING:`` are left out (``exclude_type_checking_import
 they never run.  A cycle is reported as the direct imports that form it, ``a -> b`` pairs,
 each with the chain of imports that leads back from ``b`` to ``a``.
 
-To hold more of the package to the rule, add its name to ``SCOPES`` (``"flapopt"``: all).
+``SCOPES`` names the packages held to the rule; ``"flapopt"`` is all of it, so a cycle anywhere
+fails, and the sub-packages are listed as well so that a failure names the layer it is in.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import grimp
 import pytest
 
 #: Packages (with all their submodules) that must not take part in an import cycle.
-SCOPES = ["flapopt.batch", "flapopt.ocp"]
+SCOPES = ["flapopt", "flapopt.batch", "flapopt.ocp", "flapopt.model", "flapopt.fem"]
 
 
 @functools.cache

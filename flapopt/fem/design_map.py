@@ -60,12 +60,17 @@ from flapopt.fem.wing_modes import (
     scales,
     wing_fe,
 )
-from flapopt.model.wing_definition import WingDefinition, check_thin_membrane, section_properties
+from flapopt.model.wing_definition import WingDefinition, check_thin_membrane, definition_to_dict, section_properties
 
 MEMBRANE_VARIABLES = ("membrane_thickness", "membrane_youngs_modulus", "membrane_density")
 SECTION_VARIABLES = {"circular": ("strut_diameter",), "tube": ("strut_diameter", "strut_wall"),
                      "rectangular": ("strut_width", "strut_thickness")}
 STRUT_MATERIAL_VARIABLES = ("strut_youngs_modulus", "strut_shear_modulus", "strut_density")
+STRUT_ATTRIBUTES = {"strut_diameter": "diameter", "strut_wall": "wall", "strut_width": "width",
+                    "strut_thickness": "thickness"}
+"""The :class:`~flapopt.model.wing_definition.Strut` field each section variable sets."""
+SIZE_VARIABLES = ("membrane_thickness", *STRUT_ATTRIBUTES)
+"""The variables that size the structure; the others (moduli, densities) change a material."""
 UNITS = {"membrane_thickness": "m", "membrane_youngs_modulus": "Pa", "membrane_density": "kg/m^3",
          "strut_diameter": "m", "strut_wall": "m", "strut_width": "m", "strut_thickness": "m",
          "strut_youngs_modulus": "Pa", "strut_shear_modulus": "Pa", "strut_density": "kg/m^3"}
@@ -76,25 +81,63 @@ _RATIOS = ("kb", "ktr", "mu", "mup")
 def design_variables(defn: WingDefinition) -> dict[str, float]:
     """The structural design variables of a definition and their values (SI), in map order."""
     mem = defn.membrane
-    out = {"membrane_thickness": mem.thickness, "membrane_youngs_modulus": mem.material.youngs_modulus,
-           "membrane_density": mem.material.density}
+    out = dict(zip(MEMBRANE_VARIABLES, (mem.thickness, mem.material.youngs_modulus, mem.material.density),
+                   strict=True))
     st = defn.strut
     if st is not None:
-        attr = {"strut_diameter": "diameter", "strut_wall": "wall", "strut_width": "width",
-                "strut_thickness": "thickness"}
         for name in SECTION_VARIABLES[st.section]:
-            out[name] = getattr(st, attr[name])
-        out.update(strut_youngs_modulus=st.material.youngs_modulus, strut_shear_modulus=st.material.shear_modulus,
-                   strut_density=st.material.density)
+            out[name] = getattr(st, STRUT_ATTRIBUTES[name])
+        out.update(zip(STRUT_MATERIAL_VARIABLES, (st.material.youngs_modulus, st.material.shear_modulus,
+                                                  st.material.density), strict=True))
     return out
 
 
-def definition_at(defn: WingDefinition, values: dict) -> WingDefinition:
-    """The definition with design variables replaced (SI; names of :func:`design_variables`)."""
+def check_design_variables(defn: WingDefinition, names, *, sizes_only: bool = False,
+                           where: str = "") -> dict[str, float]:
+    """:func:`design_variables` of ``defn``, after checking that every name in ``names`` is one of them.
+
+    The one check of design-variable names, for the map (its box and values) and the layers
+    above it (the co-design's structure sources), so that a name is refused alike everywhere.
+
+    Parameters
+    ----------
+    defn : WingDefinition
+    names : iterable of str
+        The names given (a dict's keys count).
+    sizes_only : bool
+        Refuse the variables that change a material (only :data:`SIZE_VARIABLES` may change, as
+        when the materials are kept by name).
+    where : str
+        What the names belong to, prefixed to the message (e.g. ``"design box"``).
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        A name that is not a design variable of this wing (the message lists the wing's), or with
+        ``sizes_only`` one that changes a material.
+    """
     cur = design_variables(defn)
-    unknown = sorted(set(values) - set(cur))
+    names = set(names)
+    head = f"{where}: " if where else ""
+    unknown = sorted(names - set(cur))
     if unknown:
-        raise InputError(f"unknown design variable(s) {', '.join(unknown)}; this wing has {', '.join(cur)}")
+        kind = "variable" if where else "design variable"
+        raise InputError(f"{head}unknown {kind}{'s' if len(unknown) > 1 else ''} "
+                         f"{', '.join(map(repr, unknown))}; this wing has {', '.join(cur)}")
+    other = sorted(names - set(SIZE_VARIABLES)) if sizes_only else []
+    if other:
+        raise InputError(f"{head}design variable(s) {', '.join(map(repr, other))} change a material; the materials "
+                         f"are kept here (by name), only {', '.join(k for k in SIZE_VARIABLES if k in cur)} vary")
+    return cur
+
+
+def definition_at(defn: WingDefinition, values: dict) -> WingDefinition:
+    """The definition with design variables replaced (SI; names of :func:`design_variables`).
+
+    Changed moduli or densities make new materials (named ``"… (design)"``); see
+    :func:`sized_definition` to keep the materials by name.
+    """
+    cur = check_design_variables(defn, values)
     v = {**cur, **{k: float(x) for k, x in values.items()}}
     mm = dataclasses.replace(defn.membrane.material, youngs_modulus=v["membrane_youngs_modulus"],
                              density=v["membrane_density"], name=defn.membrane.material.name + " (design)",
@@ -105,10 +148,20 @@ def definition_at(defn: WingDefinition, values: dict) -> WingDefinition:
         sm = dataclasses.replace(st.material, youngs_modulus=v["strut_youngs_modulus"],
                                  shear_modulus=v["strut_shear_modulus"], density=v["strut_density"],
                                  name=st.material.name + " (design)")
-        attr = {"strut_diameter": "diameter", "strut_wall": "wall", "strut_width": "width",
-                "strut_thickness": "thickness"}
-        new = new.with_structure(material=sm, **{attr[k]: v[k] for k in SECTION_VARIABLES[st.section]})
+        new = new.with_structure(material=sm, **{STRUT_ATTRIBUTES[k]: v[k] for k in SECTION_VARIABLES[st.section]})
     return new
+
+
+def sized_definition(defn: WingDefinition, values: dict) -> WingDefinition:
+    """The definition with membrane thickness and strut section changed (SI; :data:`SIZE_VARIABLES`),
+    the materials kept by name, so that a written file names its rows of the materials table.
+
+    A variable that changes a material is refused (:func:`check_design_variables` with ``sizes_only``).
+    """
+    check_design_variables(defn, values, sizes_only=True)
+    strut = {STRUT_ATTRIBUTES[k]: float(v) for k, v in values.items() if k in STRUT_ATTRIBUTES}
+    t = values.get("membrane_thickness")
+    return defn.with_structure(membrane_thickness=None if t is None else float(t), **strut)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,17 +182,15 @@ class DesignBox:
         """Each variable (or those in ``only``) in [v/factor, v·factor] around the definition's value."""
         if not factor >= 1.0:
             raise InputError(f"factor must be >= 1, got {factor!r}")
-        cur = design_variables(defn)
+        cur = check_design_variables(defn, only or (), where="design box")
         names = cur if only is None else only
         return cls({k: (cur[k] / factor, cur[k] * factor) for k in names})
 
     def full(self, defn: WingDefinition) -> dict[str, tuple[float, float]]:
         """Every variable's (lo, hi), fixed ones as (v, v); validated against the definition."""
-        cur = design_variables(defn)
+        cur = check_design_variables(defn, self.bounds, where="design box")
         out = {k: (v, v) for k, v in cur.items()}
         for k, b in self.bounds.items():
-            if k not in cur:
-                raise InputError(f"design box: unknown variable {k!r}; this wing has {', '.join(cur)}")
             try:
                 lo, hi = (float(b[0]), float(b[1]))
             except (TypeError, ValueError, IndexError):
@@ -328,10 +379,7 @@ class DesignMap:
 
     def evaluate(self, **values) -> dict[str, np.ndarray]:
         """Numeric outputs at design values (SI; missing variables take the definition's values)."""
-        cur = self.defaults
-        unknown = sorted(set(values) - set(cur))
-        if unknown:
-            raise InputError(f"unknown design variable(s) {', '.join(unknown)}; the map takes {', '.join(cur)}")
+        cur = check_design_variables(self.definition, values)
         v = {**cur, **values}
         for k, (lo, hi) in self.bounds.items():
             if not lo * (1 - 1e-9) <= v[k] <= hi * (1 + 1e-9):
@@ -346,8 +394,6 @@ class DesignMap:
     # -- persistence --------------------------------------------------------------------
     def save(self, path) -> pathlib.Path:
         """Write the map (coefficients and metadata) to an ``.npz`` file."""
-        from flapopt.model.wing_file import definition_to_dict
-
         meta = {"definition": definition_to_dict(self.definition), "n_modes": self.n_modes,
                 "bounds": self.bounds, "coordinates": list(self.coordinates), "fixed": self.fixed,
                 "degrees": list(self.degrees), "labels": list(self.labels), "report": self.report,
@@ -478,7 +524,7 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
         worst, bad = 0.0, []
         for x in checks:
             p = point(x)
-            lam_f, V_f = sampler.full(p)
+            lam_f, _ = sampler.full(p)
             lam_r, _, _ = sampler.reduced(p)
             e = float(np.max(np.abs(np.sqrt(lam_r / lam_f) - 1.0)))
             worst = max(worst, e)
@@ -577,7 +623,7 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
     # labels at the centre (full FE classification)
     from flapopt.fem.plate import classify
 
-    lam_c, V_c = sampler.full(point(np.zeros(D)))
+    _, V_c = sampler.full(point(np.zeros(D)))
     U = fe.T @ V_c
     _, _, mu_c, mup_c = sampler.ratios(point(np.zeros(D)))
     fr = classify(fe.points, fe.dm["p"] + mu_c * fe.dm["b"] + mup_c * fe.dm["pt"], U[fe.nodal_dofs[0]])

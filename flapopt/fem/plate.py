@@ -13,7 +13,7 @@ root, chord along x, normal z), isotropic material (E, ν), thickness t(x, y) an
 ``½ ∫ D [(1 − ν) w,αβ w,αβ + ν (Δw)²] dA`` (the Hessian form of scikit-fem's ``ex02``, which
 gives the right natural conditions on free edges); kinetic energy ``½ ∫ ρ t ẇ² dA``
 (rotary inertia neglected). Elements: Argyris (C¹ quintic, default) or Morley (non-conforming
-quadratic), both from scikit-fem; ``scipy.sparse.linalg.eigsh`` in shift-invert mode.
+quadratic), both from scikit-fem; eigenpairs by :func:`lowest_modes`.
 
 Boundary conditions ("what is clamped")
 ---------------------------------------
@@ -393,6 +393,60 @@ def _clamp_transform(ib: Basis, element: str, mesh: MeshTri, facets: np.ndarray,
     return T
 
 
+DENSE_LIMIT = 400
+"""Largest reduced eigenproblem (free degrees of freedom) solved dense; larger ones by ARPACK."""
+
+
+def lowest_modes(K, M, n_modes: int, *, vectors: bool = True):
+    """The ``n_modes`` lowest eigenpairs of K v = λ M v (K, M sparse symmetric, M positive definite).
+
+    Every FE modal solve goes through here (:func:`modal_analysis`, :mod:`flapopt.fem.wing_modes`),
+    so they share one method:
+
+    * up to :data:`DENSE_LIMIT` unknowns dense (LAPACK ``eigh``), beyond by ARPACK
+      (``eigsh``) in shift-invert mode about σ = 0 from the start vector of ones: ARPACK's
+      default start is random, a fixed one makes the modes reproducible to the last bit;
+    * a Rayleigh–Ritz clean-up of the computed set (the pencil projected on V), which makes the
+      vectors exactly M-orthonormal and K-diagonal.
+
+    Parameters
+    ----------
+    K, M : scipy.sparse matrix (n, n)
+        Stiffness and mass of the free degrees of freedom (clamped ones eliminated).
+    n_modes : int
+        How many, ``n_modes < n − 1``.
+    vectors : bool
+        False: the eigenvalues only (ascending), no vectors and no clean-up.
+
+    Returns
+    -------
+    lam : ndarray (n_modes,)
+        Ascending eigenvalues.
+    V : ndarray (n, n_modes)
+        M-normalised eigenvectors (only with ``vectors``).
+
+    Raises
+    ------
+    flapopt.errors.InputError
+        ``n_modes`` too large for the mesh.
+    """
+    nfree = K.shape[0]
+    if n_modes >= nfree - 1:
+        raise InputError(f"n_modes = {n_modes} needs a finer mesh ({nfree} free degrees of freedom)")
+    if nfree <= DENSE_LIMIT:
+        if not vectors:
+            return scipy.linalg.eigh(K.toarray(), M.toarray(), subset_by_index=[0, n_modes - 1], eigvals_only=True)
+        lam, V = scipy.linalg.eigh(K.toarray(), M.toarray(), subset_by_index=[0, n_modes - 1])
+    else:
+        if not vectors:
+            return np.sort(sla.eigsh(K, k=n_modes, M=M, sigma=0.0, which="LM", return_eigenvectors=False,
+                                     v0=np.ones(nfree)))
+        lam, V = sla.eigsh(K, k=n_modes, M=M, sigma=0.0, which="LM", v0=np.ones(nfree))
+    lam, Q = scipy.linalg.eigh(V.T @ (K @ V), V.T @ (M @ V))
+    V = V @ Q
+    return lam, V / np.sqrt(np.einsum("ik,ik->k", V, M @ V))
+
+
 def modal_analysis(planform: Planform | np.ndarray, *, thickness: Field, density: Field,
                    youngs_modulus: float, poisson_ratio: float = 0.3, n_modes: int = 4,
                    mesh_size: float | None = None, element: str = "argyris", clamp="root",
@@ -504,16 +558,7 @@ def modal_analysis(planform: Planform | np.ndarray, *, thickness: Field, density
     M = asm(_mass_form(areal, L, mu0), ib)
     T = _clamp_transform(ib, element, m, clamp_facets)
     Kr, Mr = (T.T @ K @ T).tocsc(), (T.T @ M @ T).tocsc()
-    nfree = Kr.shape[0]
-    if n_modes >= nfree - 1:
-        raise InputError(f"n_modes = {n_modes} needs a finer mesh ({nfree} free degrees of freedom)")
-    if nfree <= 400:
-        lam, V = scipy.linalg.eigh(Kr.toarray(), Mr.toarray(), subset_by_index=[0, n_modes - 1])
-    else:
-        lam, V = sla.eigsh(Kr, k=n_modes, M=Mr, sigma=0.0, which="LM")
-    # Rayleigh–Ritz clean-up: exact M-orthonormality and K-diagonality of the computed set.
-    lam, Q = scipy.linalg.eigh(V.T @ (Kr @ V), V.T @ (Mr @ V))
-    V = V @ Q / np.sqrt(np.einsum("ik,ik->k", V @ Q, Mr @ (V @ Q)))
+    lam, V = lowest_modes(Kr, Mr, n_modes)
     U = T @ V
     vert = U[ib.nodal_dofs[0]]
     sgn = np.sign(vert[np.argmax(np.abs(vert), axis=0), np.arange(n_modes)])

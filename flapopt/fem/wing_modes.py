@@ -47,14 +47,12 @@ import math
 from collections import OrderedDict
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse.linalg as sla
 from skfem import Basis, BilinearForm, ElementTriArgyris, ElementTriP1, FacetBasis, Functional, LinearForm, MeshTri, asm
 from skfem.helpers import dd, ddot, trace
 
 from flapopt.errors import InputError, check_positive
 from flapopt.fem.mesh import _seg_distance, check_mesh_elements, mesh_polygon, planform_outline
-from flapopt.fem.plate import _clamp_transform, classify, split_clamped
+from flapopt.fem.plate import _clamp_transform, classify, lowest_modes, split_clamped
 from flapopt.model.wing import MassProperties, ModalData, Wing, rotate_90
 from flapopt.model.wing_definition import WingDefinition, check_thin_membrane, max_chord
 
@@ -167,19 +165,7 @@ class WingFE:
 
     def solve(self, kb: float, kt: float, mu: float, mup: float, n_modes: int):
         """λ̂ (n,) and M̂-normalised reduced eigenvectors (n_free, n) for the ratios."""
-        Kr, Mr = self.matrices(kb, kt, mu, mup)
-        nfree = Kr.shape[0]
-        if n_modes >= nfree - 1:
-            raise InputError(f"n_modes = {n_modes} needs a finer mesh ({nfree} free degrees of freedom)")
-        if nfree <= 400:
-            lam, V = scipy.linalg.eigh(Kr.toarray(), Mr.toarray(), subset_by_index=[0, n_modes - 1])
-        else:
-            # a fixed start vector makes the result reproducible to the last bits (ARPACK's default is random)
-            lam, V = sla.eigsh(Kr, k=n_modes, M=Mr, sigma=0.0, which="LM", v0=np.ones(nfree))
-        lam, Q = scipy.linalg.eigh(V.T @ (Kr @ V), V.T @ (Mr @ V))
-        V = V @ Q
-        V = V / np.sqrt(np.einsum("ik,ik->k", V, Mr @ V))
-        return lam, V
+        return lowest_modes(*self.matrices(kb, kt, mu, mup), n_modes)
 
     def leading_edge_clamped(self, n_modes: int):
         """λ̂ (n,) of the membrane with w = ∇w = 0 along the strut (the infinitely stiff strut).
@@ -193,10 +179,8 @@ class WingFE:
         # exact on the polygonal edge: w and ∇w vanish on every facet (second derivatives are fixed
         # wherever the edge bends), the space the infinitely stiff strut leaves the membrane
         T = _clamp_transform(self._basis, "argyris", self._basis.mesh, facets, kink_degrees=1e-6)
-        Kr, Mr = (T.T @ self.K["p"] @ T).tocsc(), (T.T @ self.M["p"] @ T).tocsc()
-        lam = sla.eigsh(Kr, k=n_modes, M=Mr, sigma=0.0, which="LM", return_eigenvectors=False,
-                        v0=np.ones(Kr.shape[0]))
-        return np.sort(lam)
+        return lowest_modes((T.T @ self.K["p"] @ T).tocsc(), (T.T @ self.M["p"] @ T).tocsc(), n_modes,
+                            vectors=False)
 
     def hessian_nodes(self, U: np.ndarray) -> np.ndarray:
         """Nodal (w,xx, w,yy, w,xy) of full-DOF fields U (N_dof, n) in scaled units, (n, N, 3)."""

@@ -83,11 +83,6 @@ class LinearActuator:
         _range("stiffness_bounds", self.stiffness_bounds)
         _range("transmission_bounds", self.transmission_bounds)
 
-    @property
-    def force_max(self) -> float:
-        """Blocked force Θ V_max (N)."""
-        return self.force_per_volt * self.voltage_max
-
 
 def linear_actuator_joint(stiffness, mass, damping, transmission, force) -> dict:
     """Roll-joint element of a linear actuator through α = T δ: (J, K, c, τ) = (m/T², k/T², c/T², F/T).
@@ -96,11 +91,6 @@ def linear_actuator_joint(stiffness, mass, damping, transmission, force) -> dict
     """
     T2 = transmission * transmission
     return {"inertia": mass / T2, "stiffness": stiffness / T2, "damping": damping / T2, "torque": force / transmission}
-
-
-def linear_actuator_drive_power(force, roll_rate, transmission):
-    """Θ V δ̇ = F α̇ / T (W): the drive power of the actuator (see module docstring)."""
-    return force * roll_rate / transmission
 
 
 @dataclasses.dataclass(frozen=True)

@@ -2,8 +2,8 @@
 
 :class:`WingDefinition` is the in-memory form of a wing definition file (TOML, read and
 written by :mod:`flapopt.model.wing_file`). Everything here is SI; the file uses the units in
-its key names. The model is the seed's (Ch. 2, §5.2.1): a flat, thin wing in the wing frame
-(span along +y from the root, chord along x, leading edge at smaller x), now with
+its key names. The wing is the seed's flat, thin wing (Ch. 2, §5.2.1) in the wing frame (span
+along +y from the root, chord along x, leading edge at smaller x), extended to what a built wing has:
 
 * a membrane of thickness ``t(r, ξ) = t₀ f_span(r/R) f_chord(ξ)``, ξ = (x − x_le)/c, and a
   material (E, ν, ρ, strain limit, source) — :class:`Membrane`;
@@ -15,6 +15,11 @@ its key names. The model is the seed's (Ch. 2, §5.2.1): a flat, thin wing in th
 Mass properties (Eq. 4.8) are integrated here by quadrature over the exact planform, the strut
 curve and the point masses (:meth:`WingDefinition.mass_properties`), independently of the
 plate FE of :mod:`flapopt.fem.wing_modes`, which is checked against them.
+
+The checks that need the whole wing (:func:`validate_definition`) and the canonical dict
+(:func:`definition_to_dict`, the file's layout) are here, not in the file module: a definition
+validates and names itself (:meth:`WingDefinition.with_structure`, :meth:`WingDefinition.digest`),
+and the file module only reads and writes, so imports run one way (file → definition).
 """
 
 from __future__ import annotations
@@ -29,8 +34,13 @@ from scipy import integrate
 
 from flapopt.errors import InputError
 from flapopt.model.aero import AeroCoefficients
-from flapopt.model.materials import Material
+from flapopt.model.materials import Material, in_units
 from flapopt.model.wing import MassProperties, Planform, SemiEllipse, Wing, check_thin_plate
+
+FORMAT = 1
+"""Layout version of a wing definition file and of :func:`definition_to_dict` (the file's dict)."""
+MM, UM, MG = 1e-3, 1e-6, 1e-6
+"""The file's units (mm, µm, mg) in SI."""
 
 MAX_PLANFORM_STATIONS = 1000
 """Most stations of a tabulated planform. A digitised outline has tens to a few hundred; the
@@ -463,8 +473,6 @@ class WingDefinition:
     # -- identity ------------------------------------------------------------------------
     def canonical(self) -> dict:
         """A JSON-able dict of every number that defines the wing (for hashing and comparison)."""
-        from flapopt.model.wing_file import definition_to_dict
-
         return definition_to_dict(self)
 
     def digest(self) -> str:
@@ -488,11 +496,122 @@ class WingDefinition:
             if "material" in strut_changes:
                 strut_changes["material_ref"] = None
             st = dataclasses.replace(st, **strut_changes)
-        from flapopt.model.wing_file import validate_definition
-
         new = dataclasses.replace(self, membrane=mem, strut=st)
         validate_definition(new)
         return new
+
+
+# -- checks that need the whole wing, and the canonical dict ------------------------------
+def _err(source: str, key: str, msg: str) -> InputError:
+    return InputError(f"{source}:{key}: {msg}")
+
+
+def _inside_planform(pf, x: float, y: float) -> bool:
+    if not 0.0 <= y <= pf.span:
+        return False
+    return float(pf.leading_edge(y)) <= x <= float(pf.trailing_edge(y))
+
+
+def validate_definition(defn: WingDefinition, *, source: str = "wing definition") -> None:
+    """Geometric checks that need the whole wing: strut and point masses inside the planform,
+    clamp consistent with the planform. Raises :class:`~flapopt.errors.InputError`."""
+    pf = defn.planform
+    R = pf.span
+    st = defn.strut
+    if st is not None:
+        sec = section_properties(st.section, diameter=st.diameter, wall=st.wall, width=st.width,
+                                 thickness=st.thickness)
+        r = np.linspace(st.r_start * R, st.r_end * R, 401)
+        need = sec["width"] * st.factor(r / R)
+        have = pf.chord(r)
+        if np.any(need > have + 1e-15):
+            i = int(np.argmax(need - have))
+            key = {"circular": "diameter_um", "tube": "diameter_um", "rectangular": "width_um"}[st.section]
+            raise _err(source, f"strut.{key}",
+                       f"the strut ({need[i] * 1e3:.4g} mm wide) is wider than the local chord {have[i] * 1e3:.4g} mm "
+                       f"at r = {r[i] * 1e3:.4g} mm: it leaves the planform (shorten it with r_end_over_span or make "
+                       "it thinner)")
+    for i, p in enumerate(defn.point_masses):
+        if not _inside_planform(pf, p.x, p.y):
+            raise _err(source, f"point_mass[{i}]", f"({p.x * 1e3:g}, {p.y * 1e3:g}) mm lies outside the planform")
+    check_thin_membrane(defn, f"{source}:membrane.thickness_um")
+    if defn.clamp.kind == "root" and float(pf.chord(0.0)) <= 0.0:
+        raise _err(source, "clamp.kind", "'root' needs a non-zero root chord; use root-strip or polygon")
+    if defn.clamp.kind == "root-strip" and not defn.clamp.depth < R:
+        raise _err(source, "clamp.depth_mm", f"must be smaller than the span ({R * 1e3:g} mm)")
+    if defn.clamp.kind == "polygon":
+        poly = np.asarray(defn.clamp.polygon)
+        x, y = poly[:, 0], poly[:, 1]
+        area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+        if area <= 0:
+            raise _err(source, "clamp.polygon_mm", "polygon has zero area")
+
+
+def _mm(v):
+    return [in_units(float(x), MM) for x in v] if isinstance(v, list | tuple | np.ndarray) else in_units(float(v), MM)
+
+
+def definition_to_dict(defn: WingDefinition) -> dict:
+    """The file's dict (units in key names): what :mod:`flapopt.model.wing_file` writes and
+    :meth:`WingDefinition.digest` hashes; :func:`flapopt.model.wing_file.definition_from_dict`
+    inverts it exactly.
+
+    It lives beside the definition rather than in the file module so that a definition can name
+    itself (:meth:`WingDefinition.canonical`) without importing the reader.
+    """
+    out: dict = {"format": FORMAT}
+    w = {"name": defn.name}
+    if defn.description:
+        w["description"] = defn.description
+    if defn.source:
+        w["source"] = defn.source
+    w["damping_ratio"] = defn.damping_ratio
+    out["wing"] = w
+    pf = defn.planform
+    if isinstance(pf, SemiEllipse):
+        out["planform"] = {"kind": "semi-ellipse", "span_mm": _mm(pf.span), "semi_minor_mm": _mm(pf.semi_minor),
+                           "offset_x_mm": _mm(pf.offset_x)}
+    elif isinstance(pf, TabulatedPlanform):
+        out["planform"] = {"kind": "table", "r_mm": _mm(pf.r), "x_le_mm": _mm(pf.x_le_values),
+                           "chord_mm": _mm(pf.chord_values)}
+    else:
+        raise InputError(f"cannot write a {type(pf).__name__} planform; use SemiEllipse or TabulatedPlanform")
+    mem = defn.membrane
+    m = {"thickness_um": in_units(mem.thickness, UM), "material": mem.material_ref or mem.material.to_dict()}
+    if mem.spanwise is not None:
+        m["spanwise_thickness"] = {"r_over_span": list(mem.spanwise.s), "factor": list(mem.spanwise.factor)}
+    if mem.chordwise is not None:
+        m["chordwise_thickness"] = {"x_over_chord": list(mem.chordwise.s), "factor": list(mem.chordwise.factor)}
+    out["membrane"] = m
+    st = defn.strut
+    if st is not None:
+        s = {"section": st.section}
+        for k, attr in (("diameter_um", "diameter"), ("wall_um", "wall"), ("width_um", "width"),
+                        ("thickness_um", "thickness")):
+            if getattr(st, attr) is not None:
+                s[k] = in_units(getattr(st, attr), UM)
+        s["r_start_over_span"] = st.r_start
+        s["r_end_over_span"] = st.r_end
+        if st.taper is not None:
+            s["taper"] = {"r_over_span": list(st.taper.s), "factor": list(st.taper.factor)}
+        s["material"] = st.material_ref or st.material.to_dict()
+        out["strut"] = s
+    cl = defn.clamp
+    out["clamp"] = {"kind": cl.kind}
+    if cl.kind == "root-strip":
+        out["clamp"]["depth_mm"] = _mm(cl.depth)
+    elif cl.kind == "polygon":
+        out["clamp"]["polygon_mm"] = [[_mm(x), _mm(y)] for x, y in cl.polygon]
+    if defn.point_masses:
+        out["point_mass"] = [{"name": p.name, "x_mm": _mm(p.x), "y_mm": _mm(p.y), "mass_mg": in_units(p.mass, MG)}
+                             for p in defn.point_masses]
+    fl = defn.flier
+    out["flier"] = {"name": fl.name, "source": fl.source, "body_mass_mg": in_units(fl.body_mass, MG),
+                    "flapping_frequency_hz": fl.frequency}
+    c = fl.coefficients
+    out["aero"] = {"lift_max": c.lift_max, "drag_max": c.drag_max, "drag_min": c.drag_min,
+                   "rotational_damping": c.rotational_damping, "fluid_density_kg_m3": c.fluid_density}
+    return out
 
 
 def _quad_strip(f, a: float, b: float, pf: Planform, epsabs: float = 0.0) -> float:

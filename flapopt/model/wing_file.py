@@ -67,11 +67,15 @@ import numpy as np
 from flapopt.errors import InputError
 from flapopt.inputs import loads_toml, read_input_text
 from flapopt.model.aero import AeroCoefficients
-from flapopt.model.materials import Material, in_units, material_from_dict, materials, to_si
+from flapopt.model.materials import Material, material_from_dict, materials, to_si
 from flapopt.model.wing import SemiEllipse
 from flapopt.model.wing_definition import (
     CLAMPS,
+    FORMAT,
+    MG,
+    MM,
     SECTIONS,
+    UM,
     Clamp,
     FactorTable,
     Flier,
@@ -81,13 +85,10 @@ from flapopt.model.wing_definition import (
     TabulatedPlanform,
     WingDefinition,
     check_planform_stations,
-    check_thin_membrane,
-    section_properties,
+    definition_to_dict,
+    validate_definition,
 )
 from flapopt.outputs import write_text_output
-
-FORMAT = 1
-MM, UM, MG = 1e-3, 1e-6, 1e-6
 
 #: Plausible ranges, in the file's units. A value outside is almost always a unit slip.
 RANGES = {
@@ -285,12 +286,6 @@ def _planform(ctx: _Ctx, d: dict):
                              tuple(to_si(xl, MM).tolist()))
 
 
-def _inside_planform(pf, x: float, y: float) -> bool:
-    if not 0.0 <= y <= pf.span:
-        return False
-    return float(pf.leading_edge(y)) <= x <= float(pf.trailing_edge(y))
-
-
 def definition_from_dict(data: dict, *, source: str = "<dict>") -> WingDefinition:
     """Validate a parsed TOML dict and build the :class:`WingDefinition` (errors name ``source:key``)."""
     ctx = _Ctx(source)
@@ -410,105 +405,9 @@ def _fraction(ctx: _Ctx, d: dict, key: str, default: float) -> float:
     return float(v)
 
 
-def validate_definition(defn: WingDefinition, *, source: str = "wing definition") -> None:
-    """Geometric checks that need the whole wing: strut and point masses inside the planform,
-    clamp consistent with the planform. Raises :class:`~flapopt.errors.InputError`."""
-    ctx = _Ctx(source)
-    pf = defn.planform
-    R = pf.span
-    st = defn.strut
-    if st is not None:
-        sec = section_properties(st.section, diameter=st.diameter, wall=st.wall, width=st.width,
-                                 thickness=st.thickness)
-        r = np.linspace(st.r_start * R, st.r_end * R, 401)
-        need = sec["width"] * st.factor(r / R)
-        have = pf.chord(r)
-        if np.any(need > have + 1e-15):
-            i = int(np.argmax(need - have))
-            key = {"circular": "diameter_um", "tube": "diameter_um", "rectangular": "width_um"}[st.section]
-            raise ctx.err(f"strut.{key}", f"the strut ({need[i] * 1e3:.4g} mm wide) is wider than the local chord "
-                                          f"{have[i] * 1e3:.4g} mm at r = {r[i] * 1e3:.4g} mm: it leaves the planform "
-                                          "(shorten it with r_end_over_span or make it thinner)")
-    for i, p in enumerate(defn.point_masses):
-        if not _inside_planform(pf, p.x, p.y):
-            raise ctx.err(f"point_mass[{i}]", f"({p.x * 1e3:g}, {p.y * 1e3:g}) mm lies outside the planform")
-    check_thin_membrane(defn, f"{source}:membrane.thickness_um")
-    if defn.clamp.kind == "root" and float(pf.chord(0.0)) <= 0.0:
-        raise ctx.err("clamp.kind", "'root' needs a non-zero root chord; use root-strip or polygon")
-    if defn.clamp.kind == "root-strip" and not defn.clamp.depth < R:
-        raise ctx.err("clamp.depth_mm", f"must be smaller than the span ({R * 1e3:g} mm)")
-    if defn.clamp.kind == "polygon":
-        poly = np.asarray(defn.clamp.polygon)
-        x, y = poly[:, 0], poly[:, 1]
-        area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-        if area <= 0:
-            raise ctx.err("clamp.polygon_mm", "polygon has zero area")
-
-
 # ---------------------------------------------------------------------------------------------
 # Writing
 # ---------------------------------------------------------------------------------------------
-def _mm(v):
-    return [in_units(float(x), MM) for x in v] if isinstance(v, list | tuple | np.ndarray) else in_units(float(v), MM)
-
-
-def definition_to_dict(defn: WingDefinition) -> dict:
-    """The file's dict (units in key names); :func:`definition_from_dict` inverts it exactly."""
-    out: dict = {"format": FORMAT}
-    w = {"name": defn.name}
-    if defn.description:
-        w["description"] = defn.description
-    if defn.source:
-        w["source"] = defn.source
-    w["damping_ratio"] = defn.damping_ratio
-    out["wing"] = w
-    pf = defn.planform
-    if isinstance(pf, SemiEllipse):
-        out["planform"] = {"kind": "semi-ellipse", "span_mm": _mm(pf.span), "semi_minor_mm": _mm(pf.semi_minor),
-                           "offset_x_mm": _mm(pf.offset_x)}
-    elif isinstance(pf, TabulatedPlanform):
-        out["planform"] = {"kind": "table", "r_mm": _mm(pf.r), "x_le_mm": _mm(pf.x_le_values),
-                           "chord_mm": _mm(pf.chord_values)}
-    else:
-        raise InputError(f"cannot write a {type(pf).__name__} planform; use SemiEllipse or TabulatedPlanform")
-    mem = defn.membrane
-    m = {"thickness_um": in_units(mem.thickness, UM), "material": mem.material_ref or mem.material.to_dict()}
-    if mem.spanwise is not None:
-        m["spanwise_thickness"] = {"r_over_span": list(mem.spanwise.s), "factor": list(mem.spanwise.factor)}
-    if mem.chordwise is not None:
-        m["chordwise_thickness"] = {"x_over_chord": list(mem.chordwise.s), "factor": list(mem.chordwise.factor)}
-    out["membrane"] = m
-    st = defn.strut
-    if st is not None:
-        s = {"section": st.section}
-        for k, attr in (("diameter_um", "diameter"), ("wall_um", "wall"), ("width_um", "width"),
-                        ("thickness_um", "thickness")):
-            if getattr(st, attr) is not None:
-                s[k] = in_units(getattr(st, attr), UM)
-        s["r_start_over_span"] = st.r_start
-        s["r_end_over_span"] = st.r_end
-        if st.taper is not None:
-            s["taper"] = {"r_over_span": list(st.taper.s), "factor": list(st.taper.factor)}
-        s["material"] = st.material_ref or st.material.to_dict()
-        out["strut"] = s
-    cl = defn.clamp
-    out["clamp"] = {"kind": cl.kind}
-    if cl.kind == "root-strip":
-        out["clamp"]["depth_mm"] = _mm(cl.depth)
-    elif cl.kind == "polygon":
-        out["clamp"]["polygon_mm"] = [[_mm(x), _mm(y)] for x, y in cl.polygon]
-    if defn.point_masses:
-        out["point_mass"] = [{"name": p.name, "x_mm": _mm(p.x), "y_mm": _mm(p.y), "mass_mg": in_units(p.mass, MG)}
-                             for p in defn.point_masses]
-    fl = defn.flier
-    out["flier"] = {"name": fl.name, "source": fl.source, "body_mass_mg": in_units(fl.body_mass, MG),
-                    "flapping_frequency_hz": fl.frequency}
-    c = fl.coefficients
-    out["aero"] = {"lift_max": c.lift_max, "drag_max": c.drag_max, "drag_min": c.drag_min,
-                   "rotational_damping": c.rotational_damping, "fluid_density_kg_m3": c.fluid_density}
-    return out
-
-
 def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"

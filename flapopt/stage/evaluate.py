@@ -208,7 +208,8 @@ class AxisReport:
     robust: list[dict] = dataclasses.field(default_factory=list)
 
     def summary(self) -> dict:
-        """The per-axis JSON summary (keys named in issue 7 first)."""
+        """The per-axis JSON summary: first the numbers the stage's targets judge (margins, Ms, tracking errors,
+        peak current), then gains, method and the secondary metrics."""
         tr = self.tracks[0].metrics
         g = self.tuning.gains
         return {

@@ -120,11 +120,6 @@ class AxisPlant:
             D = np.array([[0, 0], [L * wc, 0]], float)
         return A, B, C, D
 
-    def continuous_tf(self) -> ct.TransferFunction:
-        """Continuous i_ref → θ (rad/A), no delay."""
-        A, B, C, D = self.continuous()
-        return ct.ss2tf(ct.ss(A, B[:, :1], C[:1], D[:1, :1]))
-
     def discrete(self) -> ct.StateSpace:
         """Discrete i_ref[k] → θ[k] with ZOH and the computation delay (python-control)."""
         Ad, Bd, Cd, Dd = self.discrete_matrices()

@@ -1,4 +1,4 @@
-"""Reproductions of the seed's studies (issue 8), kept apart from the library core.
+"""Reproductions of the seed's studies, kept apart from the library core.
 
 One module per chapter or study; nothing in :mod:`flapopt` below this package imports it.
 

@@ -431,7 +431,7 @@ def study_ch5_example_one(ctx: Context) -> list[Row]:
 
 
 # ----------------------------------------------------------------------------------------------
-# Headlines of the other issues
+# Headlines of the library's own problems (hover, lift, FE, steering, scale)
 # ----------------------------------------------------------------------------------------------
 def study_hover(ctx: Context) -> list[Row]:
     """Table 5.2 optimum, Λ and W/kg (the library calls of ``problems/hover_power.py``)."""
@@ -536,14 +536,11 @@ def study_fem(ctx: Context) -> list[Row]:
 
 
 def study_steering(ctx: Context) -> list[Row]:
-    """Fig. 4.6/4.7/4.9/4.11 key values via ``flapopt.analysis.steering`` (skipped when it is absent)."""
+    """Fig. 4.6/4.7/4.9/4.11 key values via ``flapopt.analysis.steering`` and ``transients``."""
     from flapopt.analysis import steering as stg
     from flapopt.analysis import transients as tr
 
-    try:
-        return _steering_rows(stg, tr, ctx)
-    except (AttributeError, TypeError) as exc:  # the steering API is another issue's and may still move
-        raise ImportError(f"flapopt.analysis.steering / transients API not as expected: {exc}") from exc
+    return _steering_rows(stg, tr, ctx)
 
 
 def _steering_rows(stg, tr, ctx: Context) -> list[Row]:
@@ -644,11 +641,11 @@ STUDIES: dict[str, tuple[str, StudyFn]] = {
     "ch3_stage": ("Ch. 3 two-axis stage predictions", study_ch3_stage),
     "ch3_measurement": ("Ch. 3 measurement processing", study_ch3_measurement),
     "ch5_example_one": ("Ch. 5.2.2 Example One", study_ch5_example_one),
-    "hover": ("Table 5.2 hover optimum (issue: hover power)", study_hover),
+    "hover": ("Table 5.2 hover optimum", study_hover),
     "lift": ("§4.2.2 lift", study_lift),
-    "fem": ("FE modes (issue: FE)", study_fem),
-    "steering": ("Ch. 4 steering, Fig. 4.6/4.7/4.9/4.11 (issue: steering)", study_steering),
-    "scale": ("§5.3 conjecture: elastic benefit vs insect size, abstract and buildable wings (issue 14)", study_scale),
+    "fem": ("FE modes", study_fem),
+    "steering": ("Ch. 4 steering, Fig. 4.6/4.7/4.9/4.11", study_steering),
+    "scale": ("§5.3 conjecture: elastic benefit vs insect size, abstract and buildable wings", study_scale),
 }
 
 

@@ -1,4 +1,4 @@
-"""The seed's closing conjecture: does the elastic benefit shrink for small insects? (issue 14, phase 2)
+"""The seed's closing conjecture: does the elastic benefit shrink for small insects?
 
 The seed (§5.3): "Researchers conjecture smaller insects benefit only marginally from elastic wings
 owing to the reduced inertial costs of flapping", and the benefit is realised for ω/ω₁ ≤ 0.3. For the
