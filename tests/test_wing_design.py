@@ -49,7 +49,8 @@ def test_design_model_equals_wing_model_of_the_same_wing(hawkmoth, rng):
 def test_stiffness_design_is_the_hover_problem(hawkmoth):
     """design='stiffness' (own FE mode, ω₁ free, fuselage + 2 wings = the flier's mass) with the deflection bound
     lifted is the seed's hover problem: HoverProblem on wing_insect(file) gives the same optimum."""
-    pb = WingDesignProblem(hawkmoth, design="stiffness", spec=DesignSpec(n_modes=1, deflection_limit=10.0),
+    pb = WingDesignProblem(hawkmoth, design="stiffness", spec=DesignSpec(n_modes=1, deflection_limit=10.0,
+                                                                       peak_deflection_limit=10.0),
                            intervals=20)
     sol = pb.solve(pb.start(design={"natural_frequency": 2 * math.pi * 85.0}, **KIN), recheck=True)
     hp = HoverProblem(insect=wing_insect(hawkmoth, n_modes=1), intervals=20)
@@ -118,7 +119,11 @@ def ranking(hawkmoth):
     from flapopt.design.wing_design_search import rank_materials
 
     return rank_materials(hawkmoth, ["kapton+cfrp", "mylar+cfrp"],
-                          problem_options={"box": BOX, "intervals": 20, "mesh_size": H}, levels=1, kinematics=START,
+                          problem_options={"box": BOX, "intervals": 20, "mesh_size": H,
+                                           # the RMS bound these rankings were recorded with: in this small box
+                                           # no Kapton wing meets the default peak bound (0.1 R; infeasible)
+                                           "spec": DesignSpec(deflection_bound="rms")},
+                          levels=1, kinematics=START,
                           refine_factor=1.15)
 
 

@@ -37,6 +37,7 @@ from flapopt.model.actuator import (
     dc_motor_joint,
     electrical_power,
     fourier_waveform,
+    gear_loss,
     linear_actuator_joint,
 )
 from flapopt.model.presets import Insect
@@ -144,7 +145,8 @@ class ActuatorCodesignProblem(ArticulatedHover):
             N = ocp.variable("gear_ratio", bounds=m.gear_ratio_bounds, guess=1.0)
             ks = ocp.variable("spring_stiffness", unit="N·m/rad", bounds=m.spring_bounds, scale=1e-2, guess=1e-2)
             i = ocp.state("current", unit="A", bounds=(-m.current_max, m.current_max))
-            el = dc_motor_joint(m, N, i, ks)
+            el = dc_motor_joint(m, N, i, ks, roll_rate=rate)
+            ocp.output("gear_loss", gear_loss(m, N * m.torque_constant * i * rate), unit="W")
             self._current_rate = dc_motor_current_rate(m, V, i, rate, N)
             self._drive = electrical_power(V, i)
             ms = ocp.integral(i * i, name="current_squared", unit="A²·s", scale=1.0 / self.insect.frequency)
@@ -201,6 +203,8 @@ class ActuatorCodesignProblem(ArticulatedHover):
             _, i = sol.sample("current", t)
             out["current_rms_A"], out["current_max_A"] = float(np.sqrt(np.mean(i**2))), float(np.max(np.abs(i)))
             out["copper_loss_mean_W"] = float(m.resistance * np.mean(i**2))
+            _, loss = sol.sample("gear_loss", t)
+            out["gear_loss_mean_W"], out["gear_loss_min_W"] = float(np.mean(loss)), float(np.min(loss))
             out["electrical_power_mean_W"] = out["actuator_power_mean_W"]
             K, J = P["spring_stiffness"], (m.rotor_inertia + m.gear_inertia) * P["gear_ratio"] ** 2
         out["roll_natural_frequency_hz"] = math.sqrt(K / (I_roll + J)) / 2 / math.pi
@@ -238,7 +242,11 @@ class ActuatorCodesignProblem(ArticulatedHover):
             J, c = (m.rotor_inertia + m.gear_inertia) * gear_ratio**2, m.viscous_friction * gear_ratio**2
             K = -np.mean((tau + J * dda + c * da) * alpha) / np.mean(alpha**2) if stiffness is None else stiffness
             K = float(np.clip(K, *m.spring_bounds))
-            current = (tau + J * dda + K * alpha + c * da) / (m.gear_efficiency * gear_ratio * m.torque_constant)
+            tau_g = tau + J * dda + K * alpha + c * da  # the torque the gear must deliver to the wing
+            current = tau_g / (gear_ratio * m.torque_constant)
+            for _ in range(20):  # the gear factor depends on the power direction: fixed point
+                e = m.gear_efficiency ** np.tanh(gear_ratio * m.torque_constant * current * da / m.gear_smoothing)
+                current = tau_g / (e * gear_ratio * m.torque_constant)
             di = _derivative(current, T)
             V = m.inductance * di + m.resistance * current + m.back_emf_constant * gear_ratio * da
             statics = {"gear_ratio": gear_ratio, "spring_stiffness": K}

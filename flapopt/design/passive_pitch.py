@@ -74,6 +74,9 @@ class PassivePitchSpec:
         N·m/rad, N·m·s/rad, rad.
     natural_frequency_bounds_hz : (lo, hi)
     added_mass : bool
+    centripetal_added_mass : bool
+        Add the centripetal x_m Ω_xΩ_z to the added mass's mid-chord acceleration (zero on the mid-chord
+        axis); False (default): the seed's Eq. 4.15 form (docs/conventions.md, "Centripetal added mass").
     recheck_rtol : float
         Time domain vs NLP: relative tolerance on lift and P_RMS.
     drift_tol : float
@@ -93,6 +96,7 @@ class PassivePitchSpec:
     rest_angle_bounds: tuple[float, float] = DESIGN_BOUNDS["rest_angle"].bounds
     natural_frequency_bounds_hz: tuple[float, float] = DESIGN_BOUNDS["natural_frequency_hz"].bounds
     added_mass: bool = True
+    centripetal_added_mass: bool = False
     recheck_rtol: float = 1e-3
     drift_tol: float = 1e-3
 
@@ -168,7 +172,8 @@ class ArticulatedHover(HoverSkeleton):
     def __init__(self, insect: Insect | None, spec, *, intervals: int = 40, degree: int = 3,
                  ipopt_options: dict | None = None, kernels: str | None = None, compiled: bool | None = None):
         wing = self._setup_insect(insect, spec)
-        self.model = ArticulatedWingModel(wing, self.insect.coefficients, free=self.free, added_mass=spec.added_mass)
+        self.model = ArticulatedWingModel(wing, self.insect.coefficients, free=self.free, added_mass=spec.added_mass,
+                                          centripetal_added_mass=spec.centripetal_added_mass)
         self.n_modes = self.model.n_modes
         self._rhs: dict[str, ca.SX] = {}
         self._out: dict = {}
@@ -393,7 +398,8 @@ class PassivePitchProblem(ArticulatedHover):
         """(k_h, c_h, β_r) of the linear hinge that best supplies the pitch torque of prescribed ``kin``
         (rigid wing loads; least squares over ``n`` instants)."""
         full = ArticulatedWingModel(self.model.wing.rigid(), self.insect.coefficients, free=(),
-                                    added_mass=self.spec.added_mass)
+                                    added_mass=self.spec.added_mass,
+                                    centripetal_added_mass=self.spec.centripetal_added_mass)
         ev = kin.evaluate(np.arange(n) / n / kin.frequency)
         F = full.function.map(n)
         z3 = np.zeros((3, n))

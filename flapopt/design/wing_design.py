@@ -12,12 +12,19 @@ hover skeleton (:class:`flapopt.design.skeleton.HoverSkeleton`), the flier, wing
                modal equations (Eq. 5.1, n modes), x(T) = x(0)
                2 ⟨F_up⟩ = (m_fuselage + 2 m_w) g                  (Eq. 5.19 with the wings' own mass)
                Σ_k |q_k(t)| ε̂_k ≤ f_ε · ε_limit                   (membrane and strut, at every node)
+               Σ_k |q_k(t)| ŵ_k ≤ δ_peak R                        (peak deflection, at every node; or RMS)
                |amplitudes| ≤ their bounds                       (Eq. 5.18)
 
 ε̂_k is the peak surface strain per unit modal amplitude (Eq. 2.26–2.28) and f_ε the parameter
 ``strain_limit_factor`` (1: the material's limit; smaller values leave a margin — the ε-constraint
 Pareto front of power against strain margin). Σ_k |q_k| ε̂_k ≤ L is imposed exactly as the 2ⁿ linear
-constraints Σ_k σ_k q_k ε̂_k ≤ L, σ ∈ {±1}ⁿ (no smoothing of |·|).
+constraints Σ_k σ_k q_k ε̂_k ≤ L, σ ∈ {±1}ⁿ (no smoothing of |·|). The peak deflection is bounded the
+same way: ŵ_k = max over the wing's points of |φ_k| (the design map's ``deflection``), Σ_k |q_k| ŵ_k ≥
+max |w| (equal for one mode), ≤ ``peak_deflection_limit`` × span, :data:`PEAK_DEFLECTION_LIMIT` = 0.1 by
+default: the small-deflection range of the linear modal model (``docs/conventions.md``). It is imposed
+with ``DesignSpec(deflection_bound="peak")`` (or ``"both"``); the default is still the RMS bound,
+because the studies and the documented results (validation, the scale study) were computed with it and
+are not yet re-run under the peak bound — see ``docs/conventions.md``, *Peak deflection bound*.
 
 The modal data are static decision variables tied to the structure by equality constraints, so the
 interval kernels (:mod:`flapopt.ocp.kernels`) see only scalars: the design map's polynomial is
@@ -83,6 +90,13 @@ DEFLECTION_LIMIT = 0.15
 linear modal model and the rigid-wing aerodynamics hold for small deflections only; the seed's own Table 5.2
 optimum deflects 0.127 R by this measure (``docs/conventions.md``)."""
 DEFLECTION_LIMIT_RANGE = PARAMETER_RANGES["deflection_limit"]
+PEAK_DEFLECTION_LIMIT = 0.10
+"""Default bound on the peak deflection max_t Σ_k |q_k| ŵ_k as a fraction of the span (-): the validity limit of
+the linear modal model (linear plate/beam theory and loads on the undeformed wing). At a tip deflection of 0.1 L
+a cantilever's linear deflection is within about 1 % of the large-deflection (elastica) one and the span
+shortens by about 0.6 % (3δ²/5L); beyond it both errors grow quadratically (``docs/conventions.md``)."""
+DEFLECTION_BOUNDS = ("peak", "rms", "both")
+"""Which deflection bound the co-design imposes: the peak (default), the mass-weighted RMS of before, or both."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,7 +114,14 @@ class DesignSpec:
         Default of the parameter f_ε (fraction of each material's strain limit allowed).
     deflection_limit : float
         Default of the parameter δ/R: bound on the mass-weighted RMS deflection √(Σ q_k²/m_w) (exact for
-        mass-normalised modes, Eq. 2.9) as a fraction of the span; :data:`DEFLECTION_LIMIT`.
+        mass-normalised modes, Eq. 2.9) as a fraction of the span; :data:`DEFLECTION_LIMIT`. Imposed with
+        ``deflection_bound`` "rms" or "both".
+    peak_deflection_limit : float
+        Default of the parameter δ_peak/R: bound on the peak deflection Σ_k |q_k| ŵ_k at every node, as a
+        fraction of the span; :data:`PEAK_DEFLECTION_LIMIT`. Imposed with ``deflection_bound`` "peak" or "both".
+    deflection_bound : {"peak", "rms", "both"}
+        :data:`DEFLECTION_BOUNDS`; "rms" by default until the studies are re-run under "peak" (the RMS bound
+        lets peaks of half the span through: use "peak" for designs whose modal model must stay valid).
     added_mass : bool
     power_rtol, lift_atol, strain_rtol : float
         Re-check tolerances: |P_RMS,td/P_RMS,NLP − 1|, |lift/weight − 1| and the peak strain's excess
@@ -115,6 +136,8 @@ class DesignSpec:
     deviation_bound: float = math.pi / 4
     strain_limit_factor: float = 1.0
     deflection_limit: float = DEFLECTION_LIMIT
+    peak_deflection_limit: float = PEAK_DEFLECTION_LIMIT
+    deflection_bound: str = "rms"
     added_mass: bool = True
     power_rtol: float = 0.01
     lift_atol: float = 1e-4
@@ -135,9 +158,11 @@ class DesignSpec:
         if not (isinstance(self.strain_limit_factor, int | float) and lo <= self.strain_limit_factor <= hi):
             raise InputError(f"strain_limit_factor must lie in [{lo:g}, {hi:g}], got {self.strain_limit_factor!r}")
         lo, hi = DEFLECTION_LIMIT_RANGE
-        if not (isinstance(self.deflection_limit, int | float) and lo <= self.deflection_limit <= hi):
-            raise InputError(f"deflection_limit must lie in [{lo:g}, {hi:g}] (fraction of the span), "
-                             f"got {self.deflection_limit!r}")
+        for name in ("deflection_limit", "peak_deflection_limit"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and lo <= v <= hi):
+                raise InputError(f"{name} must lie in [{lo:g}, {hi:g}] (fraction of the span), got {v!r}")
+        check_choice("deflection_bound", self.deflection_bound, DEFLECTION_BOUNDS)
         for name in ("power_rtol", "lift_atol", "strain_rtol", "smoothing_W"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -304,6 +329,8 @@ class WingDesignProblem(HoverSkeleton):
                                             bounds=PARAMETER_RANGES["strain_limit_factor"])
         self._deflection = ocp.parameter("deflection_limit", value=s.deflection_limit,
                                          bounds=PARAMETER_RANGES["deflection_limit"])
+        self._peak_deflection = ocp.parameter("peak_deflection_limit", value=s.peak_deflection_limit,
+                                              bounds=PARAMETER_RANGES["deflection_limit"])
         ocp.set_horizon(1.0 / f)
         return Flier(f, zeta)
 
@@ -316,16 +343,20 @@ class WingDesignProblem(HoverSkeleton):
              for v in self.source.variables]
         st = self.source.function.call(x)
         out0 = self._structure0
-        sizes = {"omega": n, "a": 2 * n, "mass": 1, "inertia": 4, "membrane_strain": n, "strut_strain": n}
+        sizes = {"omega": n, "a": 2 * n, "mass": 1, "inertia": 4, "membrane_strain": n, "strut_strain": n,
+                 "deflection": n}
         units = {"omega": "rad/s", "a": "√kg·m", "mass": "kg", "inertia": "kg·m²", "membrane_strain": "1/(√kg·m)",
-                 "strut_strain": "1/(√kg·m)"}
+                 "strut_strain": "1/(√kg·m)", "deflection": "1/√kg"}
         names = {"omega": "omega", "a": "modal_a", "mass": "wing_mass", "inertia": "inertia",
-                 "membrane_strain": "membrane_strain_per_q", "strut_strain": "strut_strain_per_q"}
+                 "membrane_strain": "membrane_strain_per_q", "strut_strain": "strut_strain_per_q",
+                 "deflection": "deflection_per_q"}
         mv = {}
-        for i, key in enumerate(("omega", "a", "mass", "inertia", "membrane_strain", "strut_strain")):
+        for i, key in enumerate(("omega", "a", "mass", "inertia", "membrane_strain", "strut_strain", "deflection")):
             if (key == "strut_strain" and "strut" not in self.strain_limits) or (not n and key not in ("mass",
                                                                                                        "inertia")):
                 continue
+            if key == "deflection" and self.spec.deflection_bound == "rms":
+                continue  # the NLP of before: no peak-deflection variable
             val = out0[key]
             scale = np.maximum(np.abs(val), 1e-3 * max(float(np.max(np.abs(val))), 1e-300))
             mv[key] = ocp.variable(names[key], sizes[key], unit=units[key], scale=scale, guess=val,
@@ -354,7 +385,8 @@ class WingDesignProblem(HoverSkeleton):
 
     def _declare_limits(self, ocp: OCP, loads: Loads) -> None:
         """Strains Σ|q_k| ε̂_k ≤ f_ε ε_limit (as 2ⁿ sign patterns, scaled by the limit; Eq. 2.26–2.28) and
-        small deflections ∫ w² dm = Σ q_k² (mass-normalised modes, Eq. 2.9) ≤ (δ R)² m_w."""
+        small deflections: the peak Σ|q_k| ŵ_k ≤ δ_peak R (2ⁿ sign patterns, at every node) and/or the
+        mass-weighted RMS ∫ w² dm = Σ q_k² (mass-normalised modes, Eq. 2.9) ≤ (δ R)² m_w (``deflection_bound``)."""
         n, mv = self.n_modes, self._modal
         q = ocp.declared("q").symbol if n else ca.SX(0, 1)
         signs = np.array(list(itertools.product((1.0, -1.0), repeat=n)))
@@ -365,8 +397,16 @@ class WingDesignProblem(HoverSkeleton):
             ocp.output(f"{part}_strain", ca.dot(ca.fabs(q), eps), unit="-")
         if n:
             R = self.definition.planform.span
-            ocp.subject_to(ca.sumsqr(q) / (mv["mass"] * R * R) - self._deflection**2 <= 0, name="deflection <= limit")
+            kind = self.spec.deflection_bound
+            if kind in ("rms", "both"):
+                ocp.subject_to(ca.sumsqr(q) / (mv["mass"] * R * R) - self._deflection**2 <= 0,
+                               name="deflection <= limit")
             ocp.output("deflection_rms", ca.sqrt(ca.sumsqr(q) / mv["mass"]), unit="m")
+            if kind in ("peak", "both"):
+                w = mv["deflection"]
+                ocp.subject_to(ca.mtimes(ca.DM(signs), q * w) / R - self._peak_deflection <= 0,
+                               name="peak deflection <= limit")
+                ocp.output("deflection_peak", ca.dot(ca.fabs(q), w), unit="m")
 
     # -- starts and solves --------------------------------------------------------------------------
     @property
@@ -394,6 +434,8 @@ class WingDesignProblem(HoverSkeleton):
             guess.update(omega=st["omega"], modal_a=st["a"], membrane_strain_per_q=st["membrane_strain"])
         if "strut" in self.strain_limits:
             guess["strut_strain_per_q"] = st["strut_strain"]
+        if self.n_modes and self.spec.deflection_bound != "rms":
+            guess["deflection_per_q"] = st["deflection"]
         return self._start_vector(guess, pars, consistent=bool(self.n_modes))
 
     # -- reading a solution -------------------------------------------------------------------------
@@ -411,6 +453,13 @@ class WingDesignProblem(HoverSkeleton):
     def peak_strain_nlp(self, sol: Solution) -> dict[str, float]:
         """max over the nodes of Σ_k |q_k| ε̂_k (-), membrane and strut."""
         return {part: float(np.max(sol.sample(f"{part}_strain")[1])) for part in self.strain_limits}
+
+    def peak_deflection_nlp(self, sol: Solution) -> float:
+        """max over the nodes of Σ_k |q_k| ŵ_k (m): the NLP's peak deflection (0 without modes; needs the peak
+        bound, ``deflection_bound`` "peak" or "both")."""
+        if not self.n_modes:
+            return 0.0
+        return float(np.max(sol.sample("deflection_peak")[1]))
 
     def definition_at(self, sol, *, name: str | None = None) -> WingDefinition:
         """The designed wing as a definition: the solution's structure, its flier's body mass the fuselage plus
@@ -528,6 +577,10 @@ def summarise(problem: WingDesignProblem, sol: Solution, *, n_times: int = 1000)
         "deflection_rms_m": r["deflection"].get("rms_m", 0.0),
         "deflection_peak_m": r["deflection"].get("peak_m", 0.0),
         "deflection_limit_m": float(sol.parameters["deflection_limit"]) * problem.definition.planform.span,
+        "deflection_bound": problem.spec.deflection_bound,
+        "peak_deflection_limit_m": float(sol.parameters["peak_deflection_limit"]) * problem.definition.planform.span,
+        "deflection_peak_nlp_m": (problem.peak_deflection_nlp(sol) if problem.spec.deflection_bound != "rms"
+                                  else None),
         "lift_to_weight": s["lift_to_weight"],
         "floquet_max_abs": s.get("floquet_max_abs", 0.0),
         "floquet_max_abs_collocation": sol.floquet_max_abs,

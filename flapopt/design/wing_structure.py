@@ -58,7 +58,9 @@ MANUFACTURING_MINIMUM = {"membrane_thickness": {"kapton-hn": 7.5e-6, "mylar-pet"
 the thinnest Kapton HN (7.5 µm) and Mylar (1.5 µm) films sold, 0.1 mm for carbon-fibre and aluminium
 rods. Grown materials (cuticle, vein) have none beyond the design box."""
 
-OUTPUT_NAMES = ("omega", "a", "mass", "inertia", "membrane_strain", "strut_strain")
+OUTPUT_NAMES = ("omega", "a", "mass", "inertia", "membrane_strain", "strut_strain", "deflection")
+"""The structure Function's outputs; ``deflection`` (n): peak deflection per unit modal amplitude, max over the
+wing's points of |φ_k| (1/√kg; :data:`flapopt.fem.design_map.DEFLECTION_OUTPUT`)."""
 STRUT_END = 0.9
 """Extent of a strut added to a wing without one (fraction of the span, as the strut study)."""
 
@@ -168,7 +170,11 @@ class MapSource:
         args = {**{k: ca.SX(val) for k, val in cur.items()}, **{v.name: s for v, s in zip(self.variables, syms,
                                                                                             strict=True)}}
         res = self.map.function(**args)
-        outs = [res["omega"], res["a"], res["mass"], res["inertia"], res["membrane_strain"], res["strut_strain"]]
+        if self.map.deflection_function is None:
+            raise InputError("the design map has no peak-deflection output (saved before it existed): rebuild it")
+        w_peak = self.map.deflection_function(**args)["deflection"]
+        outs = [res["omega"], res["a"], res["mass"], res["inertia"], res["membrane_strain"], res["strut_strain"],
+                w_peak]
         self.function = ca.Function("structure", syms, outs, [v.name for v in self.variables], list(OUTPUT_NAMES))
         self.labels = self.map.labels
 
@@ -214,7 +220,8 @@ class StiffnessSource:
         mp = definition.mass_properties()
         st = self.modes.strut_strain_peak if definition.strut is not None else np.zeros(n_modes)
         outs = [w1 * ca.DM(w / w[0]), ca.DM(self.modes.a.ravel()), ca.DM(mp.mass),
-                ca.DM([mp.I_xx, mp.I_yy, mp.I_xy, mp.I_zz]), ca.DM(self.modes.membrane_strain_peak), ca.DM(st)]
+                ca.DM([mp.I_xx, mp.I_yy, mp.I_xy, mp.I_zz]), ca.DM(self.modes.membrane_strain_peak), ca.DM(st),
+                ca.DM(np.max(np.abs(self.modes.nodal_shape), axis=0))]
         self.function = ca.Function("structure", [w1], outs, ["natural_frequency"], list(OUTPUT_NAMES))
         self.labels = self.modes.labels
 
@@ -261,7 +268,7 @@ class RigidSource:
         self.variables: list = []
         mp = definition.mass_properties()
         e = ca.DM(0, 1)
-        outs = [e, e, ca.DM(mp.mass), ca.DM([mp.I_xx, mp.I_yy, mp.I_xy, mp.I_zz]), e, e]
+        outs = [e, e, ca.DM(mp.mass), ca.DM([mp.I_xx, mp.I_yy, mp.I_xy, mp.I_zz]), e, e, e]
         self.function = ca.Function("structure", [], outs, [], list(OUTPUT_NAMES))
         self.labels = ()
 

@@ -75,6 +75,11 @@ UNITS = {"membrane_thickness": "m", "membrane_youngs_modulus": "Pa", "membrane_d
          "strut_diameter": "m", "strut_wall": "m", "strut_width": "m", "strut_thickness": "m",
          "strut_youngs_modulus": "Pa", "strut_shear_modulus": "Pa", "strut_density": "kg/m^3"}
 OUTPUTS = ("omega", "a", "b", "mass", "inertia", "membrane_strain", "strut_strain")
+DEFLECTION_OUTPUT = "deflection"
+"""The peak-deflection output (:attr:`DesignMap.deflection_function`): max over the FE vertices of |φ_k| (m per unit
+modal amplitude q_k, i.e. 1/√kg), the modes' largest deflection (for most wings at the trailing-edge tip)."""
+MAP_LAYOUT = 2
+"""Version of the map's content (2: with the peak deflection per mode); part of the cache key."""
 _RATIOS = ("kb", "ktr", "mu", "mup")
 
 
@@ -265,7 +270,8 @@ class _Sampler:
         return lam, Y, M
 
     def outputs(self, lam: np.ndarray, V: np.ndarray, p: dict) -> np.ndarray:
-        """Row [log λ̂ (n), â (n·2), log ê (n), log ŝ (n)] from reduced-space vectors V (n_free, n)."""
+        """Row [log λ̂ (n), â (n·2), log ê (n), log ŝ (n), log d̂ (n)] from reduced-space vectors V (n_free, n);
+        d̂_k = max over the vertices of |φ̂_k| (scaled deflection, φ_k = φ̂_k / (√σ R))."""
         fe = self.fe
         _, _, mu, mup = self.ratios(p)
         U = fe.T @ V
@@ -280,7 +286,8 @@ class _Sampler:
             Hs = H[:, fe.strut_nodes, :]
             wss = Hs[..., 0] * t[:, 0] ** 2 + 2 * Hs[..., 2] * t[:, 0] * t[:, 1] + Hs[..., 1] * t[:, 1] ** 2
             s_peak = np.max(fe.strut_factor_nodes * np.abs(wss), axis=1)
-        return np.r_[np.log(lam), ahat.ravel(), np.log(e_peak), np.log(s_peak)]
+        d_peak = np.max(np.abs(U[fe.nodal_dofs[0]]), axis=0)
+        return np.r_[np.log(lam), ahat.ravel(), np.log(e_peak), np.log(s_peak), np.log(d_peak)]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -307,6 +314,11 @@ class DesignMap:
           modal amplitude, max(|ε₁|, |ε₂|) (1/(√kg·m)); multiply by |q_k| for the strain;
         * ``strut_strain`` (n): peak axial surface strain of the strut, (depth/2)|w,ss|, per unit
           q_k (1/(√kg·m)); zeros without a strut.
+    deflection_function : casadi.Function or None
+        Same inputs; output ``deflection`` (n): the peak deflection per unit modal amplitude,
+        max over the FE vertices of |φ_k| (m/(√kg·m) = 1/√kg). Σ_k |q_k| · deflection_k bounds the wing's
+        peak deflection (exact for one mode, or where the modes peak at the same point; the modes of
+        a wing usually do, at the trailing-edge tip). None for a map saved before it existed.
     variables : tuple of str
     bounds : dict
         name → (lo, hi) (SI): the box the map is valid in.
@@ -331,7 +343,9 @@ class DesignMap:
     labels: tuple
     report: dict
     mesh_size: float
+    deflection_coefficients: np.ndarray | None = None
     function: ca.Function = dataclasses.field(init=False, repr=False)
+    deflection_function: ca.Function | None = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self):
         self.function = self._build_function()
@@ -356,11 +370,15 @@ class DesignMap:
             for _ in range(2, p + 1):
                 T.append(2 * xi * T[-1] - T[-2])
             basis = ca.kron(basis, ca.vertcat(*T[: p + 1]))
-        C = self.coefficients.reshape(-1, self.coefficients.shape[-1]).T  # (outputs, terms)
-        # drop coefficients that cannot matter at the fit tolerance (keeps the expression small)
-        C = np.where(np.abs(C) > 1e-4 * self.report.get("fit_tol", 1e-3) * np.max(np.abs(C), axis=1, keepdims=True),
-                     C, 0.0)
-        y = ca.mtimes(ca.DM(scipy.sparse.csc_matrix(C)), basis)
+
+        def poly(coef):
+            C = coef.reshape(-1, coef.shape[-1]).T  # (outputs, terms)
+            # drop coefficients that cannot matter at the fit tolerance (keeps the expression small)
+            C = np.where(np.abs(C) > 1e-4 * self.report.get("fit_tol", 1e-3) * np.max(np.abs(C), axis=1,
+                                                                                        keepdims=True), C, 0.0)
+            return ca.mtimes(ca.DM(scipy.sparse.csc_matrix(C)), basis)
+
+        y = poly(self.coefficients)
         loglam, ahat = y[0:n], ca.reshape(y[n:3 * n], 2, n).T
         le, ls = y[3 * n:4 * n], y[4 * n:5 * n]
         D, sig, m_line = r["D"], r["sigma"], r["m_line"]
@@ -374,6 +392,11 @@ class DesignMap:
         eps_m = fac * syms["membrane_thickness"] * ca.exp(le)
         eps_s = fac * r["depth"] * ca.exp(ls) if defn.strut is not None else ca.SX.zeros(n)
         outs = [omega, ca.reshape(a.T, 2 * n, 1), ca.reshape(b.T, 2 * n, 1), tot[0], inertia, eps_m, eps_s]
+        self.deflection_function = None
+        if self.deflection_coefficients is not None:
+            w_peak = ca.exp(poly(self.deflection_coefficients)) / (ca.sqrt(sig) * L)
+            self.deflection_function = ca.Function("wing_design_map_deflection", [syms[k] for k in self.variables],
+                                                   [w_peak], list(self.variables), [DEFLECTION_OUTPUT])
         return ca.Function("wing_design_map", [syms[k] for k in self.variables], outs, list(self.variables),
                            list(OUTPUTS))
 
@@ -384,8 +407,12 @@ class DesignMap:
         for k, (lo, hi) in self.bounds.items():
             if not lo * (1 - 1e-9) <= v[k] <= hi * (1 + 1e-9):
                 raise InputError(f"{k} = {v[k]!r} {UNITS[k]} is outside the map's box [{lo:g}, {hi:g}]")
-        res = self.function(**{k: v[k] for k in self.variables})
-        return {k: np.asarray(res[k], dtype=float).ravel() for k in OUTPUTS}
+        args = {k: v[k] for k in self.variables}
+        res = self.function(**args)
+        out = {k: np.asarray(res[k], dtype=float).ravel() for k in OUTPUTS}
+        if self.deflection_function is not None:
+            out[DEFLECTION_OUTPUT] = np.asarray(self.deflection_function(**args)[DEFLECTION_OUTPUT], float).ravel()
+        return out
 
     def definition_at(self, **values) -> WingDefinition:
         """The wing definition at these design values (for direct FE checks)."""
@@ -400,7 +427,9 @@ class DesignMap:
                 "mesh_size": self.mesh_size, "moments": {k: list(map(float, v)) for k, v in self.moments.items()},
                 "version": CACHE_VERSION}
         p = pathlib.Path(path)
-        np.savez(p, coefficients=self.coefficients, lo=self.lo, hi=self.hi, meta=json.dumps(meta))
+        dc = self.deflection_coefficients
+        extra = {} if dc is None else {"deflection_coefficients": dc}
+        np.savez(p, coefficients=self.coefficients, lo=self.lo, hi=self.hi, meta=json.dumps(meta), **extra)
         return p
 
     @classmethod
@@ -412,13 +441,14 @@ class DesignMap:
             with np.load(path, allow_pickle=False) as z:
                 meta = json.loads(str(z["meta"]))
                 coef, lo, hi = z["coefficients"], z["lo"], z["hi"]
+                dcoef = z["deflection_coefficients"] if "deflection_coefficients" in z.files else None
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"{path}: not a flapopt design map ({exc})") from None
         return cls(definition=definition_from_dict(meta["definition"], source=str(path)), n_modes=meta["n_modes"],
                    bounds={k: tuple(v) for k, v in meta["bounds"].items()}, coordinates=tuple(meta["coordinates"]),
                    lo=lo, hi=hi, fixed=meta["fixed"], degrees=tuple(meta["degrees"]), coefficients=coef,
                    moments={k: np.asarray(v) for k, v in meta["moments"].items()}, labels=tuple(meta["labels"]),
-                   report=meta["report"], mesh_size=meta["mesh_size"])
+                   report=meta["report"], mesh_size=meta["mesh_size"], deflection_coefficients=dcoef)
 
 
 def _box_ranges(defn: WingDefinition, full: dict) -> dict[str, tuple[float, float]]:
@@ -470,7 +500,7 @@ def build_design_map(defn: WingDefinition, box: DesignBox | dict | None = None, 
     for corner in (0, 1):  # the extreme struts must fit in the planform and be valid sections
         definition_at(defn, {k: v[corner] for k, v in full.items()})
     key = hashlib.sha256(json.dumps([defn.digest(), sorted(full.items()), n_modes, h, fit_tol, rb_tol, max_nodes,
-                                     seed, CACHE_VERSION], default=repr).encode()).hexdigest()[:32]
+                                     seed, CACHE_VERSION, MAP_LAYOUT], default=repr).encode()).hexdigest()[:32]
     path = _cache_dir() / f"{defn.name}-{key}.npz"
     if cache and path.exists():
         return DesignMap.load(path)
@@ -541,7 +571,7 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
         grids = [_cheb_nodes(p) for p in degs]
         shape = tuple(p + 1 for p in degs)
         centre = tuple(p // 2 for p in degs)
-        vals = np.empty(shape + (5 * n,))
+        vals = np.empty(shape + (6 * n,))
         vecs: dict = {}
         seen = {centre}
         queue = deque([(centre, None)])
@@ -588,7 +618,7 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
     while True:
         vals, vecs = sample_grid(degs)
         C = fit(vals, degs)
-        errs = np.zeros((len(tests), 4))
+        errs = np.zeros((len(tests), 5))
         for j, x in enumerate(tests):
             p = point(x)
             lam, Y, M = sampler.reduced(p)
@@ -599,20 +629,24 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
             na = np.linalg.norm(ar, axis=1)
             errs[j, 1] = np.max(np.minimum(np.linalg.norm(ag - ar, axis=1), np.linalg.norm(ag + ar, axis=1)) / na)
             errs[j, 2] = np.max(np.abs(np.exp(got[3 * n:4 * n] - ref[3 * n:4 * n]) - 1.0))
-            errs[j, 3] = np.max(np.abs(np.exp(got[4 * n:] - ref[4 * n:]) - 1.0)) if defn.strut is not None else 0.0
+            errs[j, 3] = np.max(np.abs(np.exp(got[4 * n:5 * n] - ref[4 * n:5 * n]) - 1.0)) if defn.strut is not None \
+                else 0.0
+            errs[j, 4] = np.max(np.abs(np.exp(got[5 * n:] - ref[5 * n:]) - 1.0))
         worst = errs.max(axis=0)
         history.append({"degrees": list(degs), "nodes": int(np.prod([p + 1 for p in degs])),
                         "omega": float(worst[0]), "a": float(worst[1]), "membrane_strain": float(worst[2]),
-                        "strut_strain": float(worst[3])})
+                        "strut_strain": float(worst[3]), "deflection": float(worst[4])})
         ok = worst[0] <= fit_tol and worst[1] <= fit_tol and worst[2] <= 20 * fit_tol and worst[3] <= 20 * fit_tol
         if ok or D == 0:
             break
         # refine the coordinate whose last two Chebyshev coefficient slices are largest, relative to
-        # each output's largest coefficient (outputs have different scales)
-        scale = np.max(np.abs(C.reshape(-1, C.shape[-1])), axis=0) + 1e-300
+        # each output's largest coefficient (outputs have different scales); the peak deflection rides
+        # along (reported, not driving the refinement: the other outputs' fits stay those of before)
+        Cf = C[..., :5 * n]
+        scale = np.max(np.abs(Cf.reshape(-1, Cf.shape[-1])), axis=0) + 1e-300
         tails = []
         for d in range(D):
-            Cm = np.abs(np.moveaxis(C, d, 0))[-2:] / scale
+            Cm = np.abs(np.moveaxis(Cf, d, 0))[-2:] / scale
             tails.append(float(np.max(Cm)))
         d_ref = int(np.argmax(tails))
         new = list(degs)
@@ -636,5 +670,6 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
               "rb_max_omega_error": rb_err,
               "fit_history": history, "fe_elements": fe.n_elements, "fe_dofs": fe.n_dofs}
     return DesignMap(definition=defn, n_modes=n, bounds={k: v for k, v in full.items() if v[1] > v[0]},
-                     coordinates=tuple(active), lo=lo, hi=hi, fixed=fixed, degrees=tuple(degs), coefficients=C,
-                     moments=moments, labels=labels, report=report, mesh_size=h)
+                     coordinates=tuple(active), lo=lo, hi=hi, fixed=fixed, degrees=tuple(degs),
+                     coefficients=C[..., :5 * n], moments=moments, labels=labels, report=report, mesh_size=h,
+                     deflection_coefficients=C[..., 5 * n:])

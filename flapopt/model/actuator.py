@@ -18,10 +18,20 @@ reactive charging power — what a charge-recovering driver must supply).
 **DC motor + gear** (the Ch. 3 rotation stage, :mod:`flapopt.stage.plant`: the same equations and, via
 :func:`flapopt.stage.wing_drive.dc_motor_from_stage`, the same parameters): motor angle N α, current i::
 
-    L di/dt = V − R i − k_e N α̇,    ½ (J_rotor + J_gear) N² α̇²,   Q_α = η N k_t i − b N² α̇,
+    L di/dt = V − R i − k_e N α̇,    ½ (J_rotor + J_gear) N² α̇²,   Q_α = e(P_em) N k_t i − b N² α̇,
 
 plus an optional parallel torsion spring k_s on the wing axis (the drive train's elasticity). Its
 electrical power is V i (copper loss R i² included; regenerative driver: negative power returns).
+
+**Gear losses are losses in both power directions.** The gear efficiency η acts on the power flow
+through the gear, P_em = N k_t i α̇ (the electromagnetic power at the wing's speed): motor → wing
+(P_em > 0) the wing gets η P_em, wing → motor (P_em < 0) the motor gets η of the wing's power, i.e.
+the wing gives P_em/η. Both are Q = η^s N k_t i with s = sign(P_em); the NLP needs derivatives, so s
+is smoothed, e(P) = η^tanh(P/w) (:func:`gear_factor`, width w = ``DCMotor.gear_smoothing``, W). The
+gear loss P_em (1 − e(P_em)) is then ≥ 0 at every instant (exactly 0 at P_em = 0), equal to the
+sharp model's for |P_em| ≫ w; η = 1 gives e ≡ 1 and the old torque, exactly. Rotor inertia and
+viscous friction are reflected without loss (as before): the efficiency acts on the electromagnetic
+power only.
 """
 
 from __future__ import annotations
@@ -103,7 +113,8 @@ class DCMotor:
     torque_constant, back_emf_constant : k_t (N·m/A), k_e (V·s/rad)
     rotor_inertia, gear_inertia : kg·m² (motor side)
     viscous_friction : b (N·m·s/rad, motor side)
-    gear_efficiency : η (a constant torque factor, both power directions)
+    gear_efficiency : η, applied to the power flow through the gear in both directions (module docstring)
+    gear_smoothing : w (W), the power over which the efficiency's direction switch is smoothed
     voltage_max, current_max, current_continuous : V, A (peak), A (RMS)
     gear_ratio_bounds : design range of N = motor speed / wing speed
     spring_bounds : design range of the parallel spring k_s (N·m/rad)
@@ -117,6 +128,7 @@ class DCMotor:
     viscous_friction: float = 0.0
     gear_inertia: float = 0.0
     gear_efficiency: float = 1.0
+    gear_smoothing: float = 1e-4
     voltage_max: float = 24.0
     current_max: float = 10.0
     current_continuous: float = 5.0
@@ -131,18 +143,47 @@ class DCMotor:
             _positive(name, getattr(self, name))
         _positive("viscous_friction", self.viscous_friction, allow_zero=True)
         _positive("gear_inertia", self.gear_inertia, allow_zero=True)
+        _positive("gear_smoothing", self.gear_smoothing)
         if not (isinstance(self.gear_efficiency, int | float) and 0 < self.gear_efficiency <= 1):
             raise InputError(f"gear_efficiency must lie in (0, 1], got {self.gear_efficiency!r}")
         _range("gear_ratio_bounds", self.gear_ratio_bounds)
         _range("spring_bounds", self.spring_bounds)
 
 
-def dc_motor_joint(motor: DCMotor, gear_ratio, current, spring=0.0) -> dict:
-    """Roll-joint element of a geared DC motor: J = (J_r + J_g) N², K = k_s, c = b N², τ = η N k_t i."""
+def gear_factor(motor: DCMotor, power):
+    """e(P) = η^tanh(P/w): the gear's torque factor at electromagnetic power P (W); η = 1 gives 1.
+
+    P > 0 (motor drives the wing): → η; P < 0 (the wing back-drives the motor): → 1/η; e(0) = 1.
+    Written in CasADi operations (floats give a CasADi DM; ``float()`` it).
+    """
+    if motor.gear_efficiency == 1.0:
+        return 1.0
+    return ca.exp(math.log(motor.gear_efficiency) * ca.tanh(power / motor.gear_smoothing))
+
+
+def gear_loss(motor: DCMotor, power):
+    """P (1 − e(P)) ≥ 0 (W): the power the gear dissipates at electromagnetic power P (W)."""
+    return power * (1.0 - gear_factor(motor, power))
+
+
+def dc_motor_joint(motor: DCMotor, gear_ratio, current, spring=0.0, roll_rate=None) -> dict:
+    """Roll-joint element of a geared DC motor: J = (J_r + J_g) N², K = k_s, c = b N², τ = e N k_t i.
+
+    e = :func:`gear_factor` of the electromagnetic power N k_t i α̇ (``roll_rate`` α̇ needed when η < 1);
+    η = 1: τ = N k_t i, the element of before. ``"em_power"``: N k_t i α̇ (None without ``roll_rate``).
+    """
     N2 = gear_ratio * gear_ratio
+    tau_em = gear_ratio * motor.torque_constant * current
+    em = None if roll_rate is None else tau_em * roll_rate
+    if motor.gear_efficiency == 1.0:
+        torque = motor.gear_efficiency * tau_em
+    elif em is None:
+        raise InputError("dc_motor_joint needs roll_rate= when gear_efficiency < 1 (the loss depends on the "
+                         "power direction)")
+    else:
+        torque = gear_factor(motor, em) * tau_em
     return {"inertia": (motor.rotor_inertia + motor.gear_inertia) * N2, "stiffness": spring,
-            "damping": motor.viscous_friction * N2,
-            "torque": motor.gear_efficiency * gear_ratio * motor.torque_constant * current}
+            "damping": motor.viscous_friction * N2, "torque": torque, "em_power": em}
 
 
 def dc_motor_current_rate(motor: DCMotor, voltage, current, roll_rate, gear_ratio):

@@ -16,6 +16,10 @@ Sign decisions (``docs/conventions.md``):
 * Eq. 4.28–4.29: the extra factor r is dropped (a_z already contains r);
 * Eq. 4.32: the translational part of λ_w enters with + sign (the seed's − makes the
   added pitch inertia negative for a large offset x_s).
+* Eq. 4.15: the added mass sits at the mid-chord point (x_m, r, 0), whose normal acceleration is
+  r(Ω̇_x + Ω_yΩ_z) − x_m Ω̇_y + x_m Ω_xΩ_z. The seed keeps −x_m Ω̇_y and drops the centripetal
+  x_m Ω_xΩ_z (zero on the mid-chord axis x_m = 0, not for an offset axis); ``centripetal_added_mass=True``
+  adds it, the default keeps the seed's form (``docs/conventions.md``).
 
 Near stroke reversal the relative speed V → 0 and atan2/√ lose their derivatives. The
 loads are written without the angle (C_L V² = 2 C_L,max u_t u_n, etc.), and the
@@ -76,6 +80,7 @@ class ShapeIntegrals:
     am_z1, am_z2 : ∫ r (π/4) c² dr, ∫ r² (π/4) c² dr (added mass, Eq. 4.30 / ρ_f)
     am_zw0, am_zw1 : ∫ −(π/4) c² x_m dr, ∫ −(π/4) c² x_m r dr (Eq. 4.31 / ρ_f; x_m mid-chord)
     am_w : ∫ [(π/4) c² x_m² + (π/128) c⁴] dr (Eq. 4.32 / ρ_f, sign corrected)
+    am_wt : ∫ (π/4) c² x_m² dr (the translational part of am_w: the centripetal term's pitch moment)
     """
 
     r2c: float
@@ -88,6 +93,7 @@ class ShapeIntegrals:
     am_zw0: float
     am_zw1: float
     am_w: float
+    am_wt: float
 
     @classmethod
     def from_planform(cls, p: Planform) -> ShapeIntegrals:
@@ -101,7 +107,7 @@ class ShapeIntegrals:
                 r2c_xle=xs * M(2, 1) - 0.5 * M(2, 2), r2c2=M(2, 2), rot_damp=rot,
                 am_z1=q * M(1, 2), am_z2=q * M(2, 2),
                 am_zw0=-q * xs * M(0, 2), am_zw1=-q * xs * M(1, 2),
-                am_w=q * xs**2 * M(0, 2) + math.pi / 128.0 * M(0, 4),
+                am_w=q * xs**2 * M(0, 2) + math.pi / 128.0 * M(0, 4), am_wt=q * xs**2 * M(0, 2),
             )
         integ = p.integrate
         return cls(
@@ -111,6 +117,7 @@ class ShapeIntegrals:
             am_z1=q * integ(lambda r: r * c(r) ** 2), am_z2=q * integ(lambda r: r**2 * c(r) ** 2),
             am_zw0=-q * integ(lambda r: c(r) ** 2 * xm(r)), am_zw1=-q * integ(lambda r: r * c(r) ** 2 * xm(r)),
             am_w=integ(lambda r: q * c(r) ** 2 * xm(r) ** 2 + math.pi / 128.0 * c(r) ** 4),
+            am_wt=integ(lambda r: q * c(r) ** 2 * xm(r) ** 2),
         )
 
 
@@ -126,7 +133,8 @@ def angle_of_attack(omega):
 
 
 def aero_loads(omega, omega_dot, shape: ShapeIntegrals, coeffs: AeroCoefficients, *,
-               added_mass: bool = True, rotational_damping: bool = True, eps: float = 1e-6):
+               added_mass: bool = True, rotational_damping: bool = True, eps: float = 1e-6,
+               centripetal_added_mass: bool = False):
     """Aerodynamic force and moment about O on one wing, wing frame (Eq. 4.17–4.34).
 
     Parameters
@@ -139,6 +147,9 @@ def aero_loads(omega, omega_dot, shape: ShapeIntegrals, coeffs: AeroCoefficients
         Switch the added-mass (4.28–4.32) and rotational-damping (4.26–4.27) terms.
     eps : float
         Regularisation speed (rad/s) for 1/V and |·| at stroke reversal.
+    centripetal_added_mass : bool
+        Add x_m Ω_xΩ_z to the mid-chord point's normal acceleration (the full acceleration of the
+        point; module docstring). False: the seed's Eq. 4.15 form.
 
     Returns
     -------
@@ -173,6 +184,11 @@ def aero_loads(omega, omega_dot, shape: ShapeIntegrals, coeffs: AeroCoefficients
         fz = fz - rho * (az_r * shape.am_z1 + wy_dot * shape.am_zw0)
         mx = mx - rho * (az_r * shape.am_z2 + wy_dot * shape.am_zw1)
         my = my - rho * (az_r * shape.am_zw1 + wy_dot * shape.am_w)
+        if centripetal_added_mass:  # a_z += x_m Ω_x Ω_z: enters where −x_m Ω̇_y does, with the opposite sign
+            wxz = omega[0] * omega[2]
+            fz = fz + rho * wxz * shape.am_zw0
+            mx = mx + rho * wxz * shape.am_zw1
+            my = my + rho * wxz * shape.am_wt
     force = ca.vertcat(fx, 0.0 * fx, fz)
     moment = ca.vertcat(mx, my, mz)
     return force, moment
@@ -190,7 +206,8 @@ def aero_power(moment_wing, omega):
 
 def blade_element_loads(planform: Planform, coeffs: AeroCoefficients, omega: np.ndarray,
                         omega_dot: np.ndarray, *, n_elements: int = 1000, added_mass: bool = True,
-                        rotational_damping: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                        rotational_damping: bool = True,
+                        centripetal_added_mass: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Strip-by-strip sum of the same blade-element model, numpy only.
 
     Each of ``n_elements`` strips (equal steps in θ with r = R sin θ, midpoints, so the
@@ -243,7 +260,8 @@ def blade_element_loads(planform: Planform, coeffs: AeroCoefficients, omega: np.
             lam = np.pi * rho * (c / 2.0) ** 2
             a_z = r * (w[1] * w[2] + wd[0])
             # normal acceleration of the mid-chord point, plate added mass there
-            fz_am = -lam * (a_z - wd[1] * xm) * dr
+            a_m = a_z - wd[1] * xm + (xm * w[0] * w[2] if centripetal_added_mass else 0.0)
+            fz_am = -lam * a_m * dr
             dF_am = np.stack([np.zeros_like(r), np.zeros_like(r), fz_am], axis=1)
             dM_am = np.cross(np.stack([xm, r, np.zeros_like(r)], axis=1), dF_am)
             dM_am[:, 1] += -np.pi * rho / 8.0 * (c / 2.0) ** 4 * wd[1] * dr

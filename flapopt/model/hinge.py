@@ -91,7 +91,8 @@ class ArticulatedWingModel:
     """
 
     def __init__(self, wing: Wing, coefficients: AeroCoefficients | None = None, *, free=("pitch",),
-                 added_mass: bool = True, rotational_damping: bool = True, eps: float = 1e-6):
+                 added_mass: bool = True, rotational_damping: bool = True, eps: float = 1e-6,
+                 centripetal_added_mass: bool = False):
         self.wing = wing
         self.coefficients = coefficients if coefficients is not None else AeroCoefficients()
         self.free = free_indices(free)
@@ -101,6 +102,8 @@ class ArticulatedWingModel:
         self.inertia = np.array([m.I_xx, m.I_yy, m.I_xy, m.I_zz])
         self.a = np.zeros((0, 2)) if wing.modes is None else np.asarray(wing.modes.a, float).reshape(-1, 2)
         self._opts = {"added_mass": added_mass, "rotational_damping": rotational_damping, "eps": eps}
+        if centripetal_added_mass:  # the full mid-chord acceleration (flapopt.model.aero); default: the seed's
+            self._opts["centripetal_added_mass"] = True
         self.function = self._build()
 
     def modal_parameters(self) -> tuple[np.ndarray, np.ndarray]:
