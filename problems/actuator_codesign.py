@@ -1,7 +1,7 @@
 """Actuator–wing co-design: roll driven by a linear (piezo-class) actuator or the Ch. 3 DC motor + gear.
 
     python problems/actuator_codesign.py [--intervals 40] [--degree 3] [--sweep-points 9] [--out DIR]
-                                         [--json] [--no-plots]
+                                         [--json] [--no-figures]
 
 Table 5.1 hawkmoth wing with its pitch axis on the root leading edge, passive pitch hinge, elastic wing.
 Linear actuator: transmission T, stiffness k_a, the voltage harmonics, hinge and ω₁ for minimum RMS drive
@@ -27,9 +27,11 @@ from flapopt.cli._script import (
     MIN_INTERVALS,
     Parser,
     check_intervals,
+    figures_flag,
     output_directory,
     run,
     save_figure,
+    with_provenance,
     write_text,
 )
 from flapopt.design.actuator_codesign import ActuatorCodesignProblem, ActuatorSpec
@@ -45,7 +47,7 @@ def parse_args(argv=None):
     p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
     p.add_argument("--sweep-points", type=int, default=9, help="points per continuation sweep (2..200)")
     p.add_argument("--out", default="results/actuator_codesign", help="output directory")
-    p.add_argument("--no-plots", action="store_true", help="skip the sweeps and the figures")
+    figures_flag(p, "skip the sweeps and the figures")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
     check_intervals(p, a.intervals, a.degree)
@@ -104,10 +106,11 @@ def main(argv=None) -> int:
     summary["linear_actuator_parameters"] = {"mass_kg": ap.spec.linear.mass, "force_per_volt_N_per_V":
                                              ap.spec.linear.force_per_volt, "voltage_max_V": ap.spec.linear.voltage_max,
                                              "stroke_max_m": ap.spec.linear.stroke_max, "source": ap.spec.linear.source}
-    if not args.no_plots and sol.success:
+    if not args.no_figures and sol.success:
         sw = sweeps(ap, sol, args.sweep_points)
         summary["sweeps"] = sw
         summary["figures"] = [plot(out, ap, sol, sw)]
+    with_provenance(summary)  # versions, commit, command line, times
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))  # whole or not at all
     write_text(out / "solution.json", sol.to_json())
     if args.json:

@@ -1,12 +1,15 @@
 """Hover at minimum RMS power: kinematics and wing natural frequency together (seed Table 5.2).
 
-    python problems/hover_power.py [--starts 20] [--seed 0] [--intervals 40] [--degree 3] [--json]
+    python problems/hover_power.py [--starts 20] [--seed 0] [--intervals 40] [--degree 3] [--objective rms]
+                                   [--out DIR] [--no-figures] [--json]
 
 The Table 5.1 hawkmoth (x_s = 0, one bending mode, a₁ = −0.55 √g·cm, ζ = 0.01) flaps at 25 Hz
 with harmonic roll, pitch and stroke deviation. flapopt searches for the best *stable* periodic
 optimum (continuation in ω₁ + seeded starts, see flapopt.design.hover_search), solves the rigid-wing
 problem for comparison, re-evaluates both in the time domain, sweeps ω₁ (Fig. 5.6) and writes
-results/hover_power/: summary.json, trajectories.csv and the figures.
+results/hover_power/ (results/hover_power-<objective>/ for another --objective): summary.json
+(with the run's provenance), solution.json, trajectories.csv and the figures; a rerun replaces its own
+files there, --out chooses another folder.
 
 For batches (flapopt batch) the module exposes ``build_problem(**settings)``.
 """
@@ -26,8 +29,12 @@ from flapopt.cli._script import (
     MIN_INTERVALS,
     Parser,
     check_intervals,
+    figures_flag,
     output_directory,
+    remove_stale,
     run,
+    variant_folder,
+    with_provenance,
     write_text,
 )
 from flapopt.design.declarations import batch_parameter_info, grid_rules
@@ -37,16 +44,24 @@ from flapopt.design.hover_sweeps import sweep_natural_frequency
 from flapopt.errors import check_choice
 from flapopt.ocp import Solution
 
+OWN_OUTPUTS = ("summary.json", "solution.json", "trajectories.csv", "sweep.json", "fig5_*.png")
+"""What this script writes into its folder: a rerun replaces these (and only these)."""
+
 
 def parse_args(argv=None):
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--starts", type=int, default=20, help="omega_1-free solves in the global search (1..1000)")
+    p.add_argument("--starts", type=int, default=20,
+                   help="at most this many omega_1-free solves of the global search (1..1000); it stops early, "
+                   "once 3 converged, Floquet-stable solves reach the same best objective (within 1e-6 relative)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (>= 0)")
     p.add_argument("--intervals", type=int, default=40, help=f"collocation intervals (2..{MAX_INTERVALS})")
     p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
-    p.add_argument("--objective", default="rms", choices=list(OBJECTIVES))
-    p.add_argument("--out", default="results/hover_power", help="output directory")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures and the omega_1 sweeps")
+    p.add_argument("--objective", default="rms", choices=list(OBJECTIVES),
+                   help="power to minimise: RMS, mean positive or peak (seed Eq. 5.2-5.6)")
+    p.add_argument("--out", default=None,
+                   help="output directory (default: results/hover_power; results/hover_power-<objective> for "
+                        "another --objective, so that one never overwrites the other)")
+    figures_flag(p, "skip the figures and the omega_1 sweeps")
     p.add_argument("--kernels", choices=["compiled", "interpreted", "expanded"], default=None,
                    help="how the NLP is evaluated (default: compiled per-interval kernels; docs/performance.md)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -61,7 +76,9 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    out = output_directory(args.out)
+    out = output_directory(args.out if args.out is not None else
+                           variant_folder("results/hover_power", objective=None if args.objective == "rms"
+                                          else args.objective))
 
     # 1. the elastic-wing problem (Table 5.1 hawkmoth), built once
     elastic = HoverProblem(spec=HoverSpec(objective=args.objective), intervals=args.intervals,
@@ -88,7 +105,7 @@ def main(argv=None) -> int:
     })
 
     # 4. figures, trajectories and the ω₁ sweeps (Fig. 5.4–5.6)
-    if not args.no_plots:
+    if not args.no_figures:
         from flapopt.plotting.hover import optimum_wingbeat, plot_power, plot_sweep, write_trajectories
 
         el, rg = optimum_wingbeat(elastic, best)
@@ -102,8 +119,12 @@ def main(argv=None) -> int:
         summary["sweep_warm_solve_time_median_s"] = statistics.median(r["solve_s"] for r in reopt if r["success"])
         write_text(out / "sweep.json", json.dumps({"fixed_kinematics": fixed, "reoptimised": reopt}, indent=1,
                                                   default=float))
+    with_provenance(summary)  # versions, commit, command line, times
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))  # whole or not at all
     write_text(out / "solution.json", best.to_json())
+    # a rerun replaces its own results: no figures of an earlier run left beside a --no-figures summary
+    remove_stale(out, OWN_OUTPUTS, {"summary.json", "solution.json", *summary.get("figures", []),
+                                    *(("trajectories.csv", "sweep.json") if summary.get("figures") else ())})
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
     else:

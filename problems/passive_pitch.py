@@ -1,6 +1,6 @@
 """Hover at minimum RMS power with a passive pitch hinge, compared with active pitch (Table 5.2 problem).
 
-    python problems/passive_pitch.py [--intervals 40] [--degree 3] [--out results/passive_pitch] [--json] [--no-plots]
+    python problems/passive_pitch.py [--intervals 40] [--degree 3] [--out results/passive_pitch] [--json] [--no-figures]
 
 Same insect (Table 5.1 hawkmoth), same objective (P_RMS of the drive, lift = weight), one table: active
 pitch (flapopt's hover optimum, the seed's Table 5.2 problem) vs passive pitch, rigid vs elastic wing,
@@ -25,9 +25,11 @@ from flapopt.cli._script import (
     MIN_INTERVALS,
     Parser,
     check_intervals,
+    figures_flag,
     output_directory,
     run,
     save_figure,
+    with_provenance,
     write_text,
 )
 from flapopt.design.declarations import batch_parameter_info, grid_rules
@@ -54,7 +56,7 @@ def parse_args(argv=None):
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals (2..2000)")
     p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
     p.add_argument("--out", default="results/passive_pitch", help="output directory")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    figures_flag(p, "skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
     check_intervals(p, a.intervals, a.degree)
@@ -114,8 +116,9 @@ def main(argv=None) -> int:
     summary["units"] = {"power_rms_W": "W (one wing)", "hinge_stiffness_Nm_per_rad": "N·m/rad",
                         "hinge_damping_Nms_per_rad": "N·m·s/rad", "rest_angle_deg": "deg", "pitch_phase_rad":
                         "rad, β ≈ β₀ sin(ωt + φ_β) with roll α₀ sin ωt", "roll_torque_rms_Nm": "N·m"}
-    if not args.no_plots:
+    if not args.no_figures:
         summary["figures"] = [plot(out, keep)]
+    with_provenance(summary)  # versions, commit, command line, times
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))  # whole or not at all
     write_text(out / "solution.json", sol.to_json())
     if args.json:

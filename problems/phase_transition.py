@@ -41,7 +41,17 @@ from flapopt.analysis.transients import (
     two_wing_yaw_rate,
     yaw_rate_sweep,
 )
-from flapopt.cli._script import MAX_INTERVALS, Parser, check_intervals, output_directory, run, save_figure, write_text
+from flapopt.cli._script import (
+    MAX_INTERVALS,
+    Parser,
+    check_intervals,
+    figures_flag,
+    output_directory,
+    run,
+    save_figure,
+    with_provenance,
+    write_text,
+)
 from flapopt.design.phase_transition import PhaseTransitionProblem, TransitionSpec, summarise
 from flapopt.model.presets import bumblebee, fruitfly, hawkmoth_ch4
 
@@ -57,7 +67,7 @@ def parse_args(argv=None):
                    help="|dphi/dt| bound, finite and > 0 (default omega/2)")
     p.add_argument("--free-start", action="store_true", help="the start instant in the wingbeat is free")
     p.add_argument("--out", default="results/phase_transition", help="output directory")
-    p.add_argument("--no-plots", action="store_true")
+    figures_flag(p)
     p.add_argument("--no-seed-studies", action="store_true", help="only the optimal-control problems")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
@@ -131,9 +141,10 @@ def main(argv=None) -> int:
 
     # 4. the seed studies (Ch. 4)
     if not args.no_seed_studies:
-        summary["seed_studies"] = seed_studies(out, plots=not args.no_plots)
-    if not args.no_plots:
+        summary["seed_studies"] = seed_studies(out, plots=not args.no_figures)
+    if not args.no_figures:
         plot_transitions(out, move, yaw, sol_a, sol_b, sol_bt, prof, T_q, limit)
+    with_provenance(summary)  # versions, commit, command line, times
     write_text(out / "summary.json", json.dumps(summary, indent=2))  # whole or not at all
     if args.json:
         print(json.dumps(summary, indent=2))

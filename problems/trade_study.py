@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from flapopt.cli._script import Parser, output_directory, run, save_figure, write_text
+from flapopt.cli._script import Parser, figures_flag, output_directory, run, save_figure, with_provenance, write_text
 from flapopt.design.hover import HoverProblem, HoverSpec, summarise
 from flapopt.design.hover_search import global_search
 from flapopt.design.hover_sweeps import pareto_bound, sweep_natural_frequency, sweep_parameter
@@ -27,7 +27,8 @@ from flapopt.model.presets import preset
 def main(argv=None) -> int:
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/trade_study", help="output directory")
-    ap.add_argument("--json", action="store_true")
+    figures_flag(ap, "skip the figure (trade_study.png)", aliases=())
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     args = ap.parse_args(argv)
     out = output_directory(args.out)
 
@@ -56,7 +57,9 @@ def main(argv=None) -> int:
     summary = {"hawkmoth_optimum": {k: base[k] for k in ("natural_frequency_hz", "power_rms_W", "compliance_ratio")},
                "power_vs_natural_frequency": vs_w1, "power_vs_flapping_frequency": vs_f,
                "pareto_power_vs_pitch_amplitude": front, "presets": presets}
-    _plot(out, vs_w1, vs_f, front)
+    if not args.no_figures:
+        _plot(out, vs_w1, vs_f, front)
+    with_provenance(summary)  # versions, commit, command line, times
     write_text(out / "summary.json", json.dumps(summary, indent=1, default=float))  # whole or not at all
     if args.json:
         print(json.dumps(summary, indent=1, default=float))

@@ -11,7 +11,8 @@ minima (flapopt.design.wing_design). Every design is re-built from its own defin
 re-simulated in the time domain. The references are the rigid wing and the seed's abstract ω₁ knob
 (the wing's own FE modes, every modulus scaled), optimised with the same constraints.
 
-Writes results/wing_design/: summary.json (the best design, the per-material ranking, the references,
+Writes results/wing_design/ (results/wing_design-<wing>[-<pairs>]/ for another --wing or a subset of
+--materials): summary.json (the best design, the per-material ranking, the references,
 the trade curves), designed_wing.toml (the best wing as a definition file: `flapopt wing show` and
 `flapopt hover --wing` take it), one designed_<material>.toml per material, and the figures (P_RMS vs
 wing mass per material, the Pareto front of power vs strain margin, the designed wing's mode shapes).
@@ -33,10 +34,13 @@ from flapopt.cli._script import (
     MIN_INTERVALS,
     Parser,
     check_intervals,
+    figures_flag,
     load_wing_file,
     output_directory,
     run,
     save_figure,
+    variant_folder,
+    with_provenance,
     write_text,
 )
 from flapopt.design.declarations import batch_parameter_info, grid_rules
@@ -79,8 +83,11 @@ def parse_args(argv=None):
     p.add_argument("--deflection-limit", type=float, default=DEFLECTION_LIMIT,
                    help=f"mass-weighted RMS deflection / span (default {DEFLECTION_LIMIT:g})")
     p.add_argument("--workers", type=int, default=1, help="worker processes of the searches (1..64)")
-    p.add_argument("--out", default="results/wing_design", help="output directory")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures and the trade curves")
+    p.add_argument("--out", default=None,
+                   help="output directory (default: results/wing_design; results/wing_design-<wing name> for "
+                        "another --wing, -<pairs> appended for a subset of --materials: no variant overwrites "
+                        "another's results)")
+    figures_flag(p, "skip the figures and the trade curves")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
     if not 1 <= a.levels <= 12:
@@ -99,6 +106,15 @@ def parse_args(argv=None):
         p.error(f"--materials must name pairs among {', '.join(MATERIAL_PAIRS)}; got {', '.join(bad) or 'nothing'}")
     a.pairs = pairs
     return a
+
+
+def default_out(defn, args) -> str:
+    """``results/wing_design`` for the default run; the wing's name appended for another ``--wing``, the
+    material pairs for a subset of ``--materials`` (one folder per variant)."""
+    own = args.wing is not None and defn.name != "hawkmoth-ch5"
+    subset = sorted(args.pairs) != sorted(MATERIAL_PAIRS)
+    return variant_folder("results/wing_design", wing=defn.name if own else None,
+                          materials="+".join(args.pairs) if subset else None)
 
 
 def _definition(path):
@@ -150,7 +166,7 @@ def main(argv=None) -> int:
     except InputError as exc:
         raise InputError(f"--wing {args.wing or '(default hawkmoth-ch5)'}: {exc}") from None
     check_mesh_size(defn, args.mesh_size_mm * 1e-3, "--mesh-size-mm")  # element count, thin plate
-    out = output_directory(args.out)
+    out = output_directory(args.out if args.out is not None else default_out(defn, args))
     pending = {}  # path -> text: the definition files are written with the summary, at the end
 
     # 1. the references: the rigid wing and the abstract ω₁ knob (own FE modes, every modulus scaled)
@@ -182,6 +198,7 @@ def main(argv=None) -> int:
     best = next((r for r in ranking if r.success), None)
     if best is None:
         summary = {"status": "no successful design", "ranking": rows, "references": refs}
+        with_provenance(summary)
         _write_all(pending)
         write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
         print(json.dumps(summary, indent=2, default=float) if args.json else "no successful design")
@@ -203,7 +220,7 @@ def main(argv=None) -> int:
     })
 
     # 3. trade curves and figures
-    if not args.no_plots:
+    if not args.no_figures:
         from flapopt.plotting.modes import mode_shape_figure
         from flapopt.plotting.wing_design import plot_mass_curves, plot_strain_front
 
@@ -225,6 +242,7 @@ def main(argv=None) -> int:
         plt.close(fig)
         figs.append(str(out / "designed_wing_modes.png"))
         summary["figures"] = figs
+    with_provenance(summary)  # versions, commit, command line, times
     text = json.dumps(summary, indent=2, default=_plain)
     table = markdown_table(summary)
     _write_all(pending)  # every file whole or not at all (flapopt.outputs), all after the last solve

@@ -273,6 +273,15 @@ def _now_iso() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
 
 
+def _provenance_json() -> str:
+    """The creating run's provenance (flapopt.provenance: versions, commit, command line, times) as JSON."""
+    import json
+
+    from flapopt.provenance import provenance
+
+    return json.dumps(provenance())
+
+
 def count_rows(db: sqlite3.Connection) -> None:
     """Start the store's own row count (meta ``results_count``, kept by triggers); in a write transaction."""
     for sql in _COUNT_TRIGGERS:
@@ -286,6 +295,7 @@ def initialise(db: sqlite3.Connection, kind: str) -> None:
         db.execute(f"CREATE TABLE results ({', '.join(f'{n} {t}' for n, t in _COLUMNS)})")
         db.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT)")
         db.execute("INSERT INTO meta VALUES ('created_at', ?)", (_now_iso(),))
+        db.execute("INSERT INTO meta VALUES ('provenance', ?)", (_provenance_json(),))
     else:  # schema 1 -> 2: add the runner column and the leases
         if "runner" not in {r[1] for r in db.execute("PRAGMA table_info(results)")}:
             db.execute("ALTER TABLE results ADD COLUMN runner TEXT")

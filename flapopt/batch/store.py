@@ -350,6 +350,22 @@ class ResultsStore:
             problem = f"{action} failed ({type(exc).__name__}: {_one_line(exc)})"
             raise integrity.damaged_error(self.path, problem, scan=False) from exc
 
+    # -- provenance -----------------------------------------------------------------------
+    def record_run(self, record: dict) -> None:
+        """Keep the provenance of a batch run (flapopt.provenance.provenance) in ``meta`` as ``run:N``."""
+        with self._write("recording the run's provenance") as db:
+            n = db.execute("SELECT COUNT(*) FROM meta WHERE key LIKE 'run:%'").fetchone()[0]
+            db.execute("INSERT INTO meta VALUES (?, ?)", (f"run:{n + 1}", json.dumps(record)))
+
+    def provenance(self) -> dict:
+        """``{"created": <the creating run's provenance> or None, "runs": [<each batch run's>, ...]}``
+        (a store made before provenance was recorded has ``None`` and no runs)."""
+        with self._read("reading the provenance") as db:
+            meta = dict(db.execute("SELECT key, value FROM meta WHERE key = 'provenance' OR key LIKE 'run:%'"))
+        runs = sorted((k for k in meta if k.startswith("run:")), key=lambda k: int(k[4:]) if k[4:].isdigit() else 0)
+        created = meta.get("provenance")
+        return {"created": json.loads(created) if created else None, "runs": [json.loads(meta[k]) for k in runs]}
+
     # -- cases ----------------------------------------------------------------------------
     def done(self) -> set[str]:
         """Return the hashes of the cases already stored."""

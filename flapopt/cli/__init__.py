@@ -26,6 +26,7 @@ import re
 import signal
 import sys
 
+from flapopt.cli._script import HelpFormatter, figures_flag, plain  # noqa: F401 - figures_flag: the commands'
 from flapopt.errors import FlapoptRuntimeError, InputError
 from flapopt.interrupts import Interrupted, acknowledge, exit_status, handle_termination, pending, signal_name
 
@@ -47,8 +48,15 @@ class _Parser(argparse.ArgumentParser):
     """
 
     def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", HelpFormatter)  # defaults shown in every --help
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE_NUMBER
+
+    def format_help(self) -> str:
+        return plain(super().format_help())  # no docstring markup in --help
+
+    def format_usage(self) -> str:
+        return plain(super().format_usage())
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
         sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")
@@ -68,8 +76,23 @@ def _commands() -> list[str]:
             if not m.name.startswith("_")]
 
 
+class _Version(argparse.Action):
+    """``--version``: flapopt's version (and git commit), CasADi's, Ipopt's, numpy's, scipy's; exit 0."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):  # noqa: A002
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from flapopt.provenance import version_text
+
+        sys.stdout.write(version_text() + "\n")
+        parser.exit(0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="flapopt", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action=_Version,
+                        help="print flapopt's version (and git commit) and CasADi's, Ipopt's, numpy's, scipy's; exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in _commands():
         module = importlib.import_module(f"flapopt.cli.{name}")
@@ -101,6 +124,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
+    from flapopt.provenance import begin
+
+    begin(["flapopt", *(sys.argv[1:] if argv is None else argv)])  # the provenance of what the command writes
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "handler", None) is None:

@@ -18,6 +18,7 @@ import contextlib
 import errno
 import os
 import pathlib
+import re
 import sys
 from collections.abc import Callable
 
@@ -50,7 +51,10 @@ def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None) 
     ``kill`` ends like Ctrl-C: one line ``interrupted (SIGTERM)``, exit status 143, and what the run
     wrote so far removed.
     """
+    from flapopt.provenance import begin
+
     name = pathlib.Path(sys.argv[0]).name or "script"
+    begin(sys.argv if argv is None else [sys.argv[0], *argv])  # the provenance of what the run writes
     code = 1
     _BEFORE.clear()  # only this run's folders are cleaned up (a test may call run() many times)
     _CREATED.clear()
@@ -158,6 +162,42 @@ def output_directory(path: str, option: str = "--out") -> pathlib.Path:
     return out
 
 
+def with_provenance(summary: dict) -> dict:
+    """``summary`` with its ``"provenance"`` (:func:`flapopt.provenance.provenance`: versions, commit,
+    command line, start and end time) set now, just before it is written; returns it."""
+    from flapopt.provenance import provenance
+
+    summary["provenance"] = provenance()
+    return summary
+
+
+def variant_folder(base: str, **variant) -> str:
+    """The default output folder of one variant of a command: ``base`` for the default variant, else
+    ``base-<name>[-<name>...]`` from the settings that differ (``True`` -> the name, a value -> the value),
+    so that another variant never overwrites this one's results (``--out`` always wins over it)."""
+    parts = []
+    for name, value in variant.items():
+        if value is True:
+            parts.append(name.replace("_", "-"))
+        elif value not in (None, False, ""):
+            parts.append(str(value).replace("_", "-").replace("/", "-"))
+    return "-".join([base, *parts])
+
+
+def remove_stale(out: pathlib.Path, patterns: tuple[str, ...], written) -> list[str]:
+    """After a successful run: remove the files of ``out`` that match one of this command's own output
+    ``patterns`` but were not written now (a rerun replaces its own results, e.g. the figures of an
+    earlier run without ``--no-figures``); other files are never touched. Returns the removed names."""
+    keep = {pathlib.Path(w).name for w in written}
+    removed = []
+    for pattern in patterns:
+        for f in sorted(out.glob(pattern)):
+            if f.name not in keep and (f.is_file() or f.is_symlink()):
+                f.unlink()
+                removed.append(f.name)
+    return removed
+
+
 def write_text(path: pathlib.Path, text: str, option: str = "--out") -> pathlib.Path:
     """Write one output file of a script whole or not at all (:func:`flapopt.outputs.write_text_output`)."""
     from flapopt.outputs import write_text_output
@@ -193,8 +233,53 @@ def write_png(option: str, fig, path: str, dpi: int = 110) -> None:
     write_output(option, path, lambda target: fig.savefig(target, dpi=dpi, format="png"))
 
 
+_MARKUP = re.compile(r":[a-z]+:`(~?)([^`]+)`|``([^`]+)``|\*\*([^*]+)\*\*")
+
+
+def plain(text: str) -> str:
+    """``text`` without reStructuredText markup: ``x`` -> x, :func:`~a.b` -> b, **x** -> x."""
+    def repl(m):
+        if m.group(2) is not None:
+            return m.group(2).rsplit(".", 1)[-1] if m.group(1) else m.group(2)
+        return m.group(3) if m.group(3) is not None else m.group(4)
+
+    return _MARKUP.sub(repl, text)
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's default in its help ("(default: 20)"), except where there is nothing to say
+    (a flag off by default, no default at all) or the help already names it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if ("default" in text or default is None or default is False or default is argparse.SUPPRESS
+                or not action.option_strings):
+            return text
+        return super()._get_help_string(action)
+
+
+def figures_flag(parser: argparse.ArgumentParser, help: str = "skip the figures", *,  # noqa: A002
+                 aliases: tuple[str, ...] = ("--no-plots",), dest: str = "no_figures") -> None:
+    """The one figures switch of every command and script: ``--no-figures``; the old spellings
+    (``aliases``) are still accepted but not shown in ``--help``."""
+    parser.add_argument("--no-figures", action="store_true", dest=dest, help=help)
+    for alias in aliases:
+        parser.add_argument(alias, action="store_true", dest=dest, help=argparse.SUPPRESS)
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (exit status 2) naming the script."""
+    """argparse with one-line errors (exit status 2) naming the script, defaults shown in --help."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def format_help(self) -> str:
+        return plain(super().format_help())
+
+    def format_usage(self) -> str:
+        return plain(super().format_usage())
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
         sys.stderr.write(f"{self.prog}: error: {_one_line(message)}\n")

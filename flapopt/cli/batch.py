@@ -89,8 +89,23 @@ def _run(args) -> int:
     except (StoreError, BatchFault) as exc:  # the run had to stop: a runtime fault, not bad input
         sys.stderr.write(f"flapopt batch: error: {' '.join(str(exc).split())}\n")
         return 1
+    _record_provenance(args.store)
     if args.json:
         print(json.dumps({"store": args.store, **summary.to_dict()}))
     else:
         print(format_summary(summary, args.store))
     return 0
+
+
+def _record_provenance(store: str) -> None:
+    """Keep this run's provenance in the store's meta table (shown by ``flapopt results``); a store that
+    cannot take it now (locked, disk full) keeps its results: one warning line, the run still succeeded."""
+    from flapopt.batch.store import ResultsStore, StoreError
+    from flapopt.provenance import provenance
+
+    try:
+        with ResultsStore(store) as db:
+            db.record_run(provenance())
+    except (StoreError, OSError) as exc:
+        reason = " ".join(str(exc).split())
+        sys.stderr.write(f"flapopt batch: warning: the run's provenance was not recorded: {reason}\n")

@@ -55,7 +55,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("modes", help="natural modes of a clamped plate wing (scikit-fem)",
                               description=__doc__.splitlines()[0])
     lo, hi = LENGTH_RANGE_MM
-    p.add_argument("--planform", required=True, choices=PLANFORMS)
+    p.add_argument("--planform", required=True, choices=PLANFORMS, help="planform shape")
     p.add_argument("--span-mm", type=float, required=True, help=f"span R (mm), in [{lo:g}, {hi:g}]")
     p.add_argument("--chord-mm", type=float, required=True,
                    help=f"maximum chord (mm): 2b, or the root chord; in [{lo:g}, {hi:g}]")

@@ -19,6 +19,7 @@ import math
 import pathlib
 import sys
 
+from flapopt.cli._script import figures_flag
 from flapopt.errors import InputError, check_output_dir, naming_path
 
 DEFAULT_OUT = "results/reproduction"
@@ -32,7 +33,7 @@ def register(sub) -> None:
     p.add_argument("--fast", action="store_true", help="coarse CI variants of every study")
     p.add_argument("--out", default=None,
                    help="output directory, created if missing; must be writable (default results/reproduction)")
-    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    figures_flag(p, "skip the figures", aliases=("--no-plots",))
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.add_argument("--list", action="store_true", help="list the studies and exit")
     p.set_defaults(handler=run)

@@ -132,6 +132,7 @@ def _export(args) -> int:
             raise InputError("--plot pareto needs --x and --y (objective or outputs.NAME)")
     with ResultsStore(args.store, readonly=True) as db:
         rows = db.rows(with_x=args.with_x or bool(args.plot), status=args.status)
+        prov = db.provenance() if not args.plot else None
     if args.plot:
         return _plot(args, rows)
     if csv_out is not None:
@@ -151,9 +152,10 @@ def _export(args) -> int:
             sys.stderr.write(f"wrote {len(flat)} rows to {args.csv}\n")
     try:
         if args.json:
-            json.dump({"rows": rows}, sys.stdout)
+            json.dump({"provenance": prov, "rows": rows}, sys.stdout)
             sys.stdout.write("\n")
         elif args.csv is None:
+            print(provenance_line(prov))
             _table(rows)
         sys.stdout.flush()
     except BrokenPipeError:  # `flapopt results s.sqlite | head`: stop quietly
@@ -190,6 +192,28 @@ def _salvage(args) -> int:
     sys.stderr.write(f"flapopt results: salvaged {n} result(s) from {args.store!r} into {args.salvage!r} "
                      f"({' '.join(state.split())}); resume a batch into the new store to run the rest\n")
     return 0
+
+
+def _describe(p: dict) -> str:
+    commit = ""
+    if p.get("git_commit"):
+        commit = f" (commit {p['git_commit'][:12]}{', modified' if p.get('git_dirty') else ''})"
+    return (f"flapopt {p.get('flapopt')}{commit}, CasADi {p.get('casadi')}, Ipopt {p.get('ipopt')}, "
+            f"{p.get('cpu_count')} CPUs: `{' '.join(p.get('command') or [])}` {p.get('start_time')}")
+
+
+def provenance_line(prov: dict) -> str:
+    """One line saying where a store's results came from: its creation, then its last run."""
+    created, runs = prov.get("created"), prov.get("runs") or []
+    if created is None and not runs:
+        return "provenance: not recorded (a store written before flapopt recorded it)"
+    text = f"provenance: created by {_describe(created)}" if created else "provenance: creation not recorded"
+    if runs:
+        last = runs[-1]
+        same = created and all(last.get(k) == created.get(k) for k in ("flapopt", "git_commit", "casadi", "ipopt"))
+        who = f"`{' '.join(last.get('command') or [])}` {last.get('start_time')}" if same else _describe(last)
+        text += f"; {len(runs)} run(s), the last {who} to {last.get('end_time')}"
+    return text
 
 
 def _table(rows: list[dict]) -> None:

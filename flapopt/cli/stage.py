@@ -33,7 +33,8 @@ def register(subparsers) -> None:
                        description="Design PID + feed-forward per axis and evaluate it. Parameter names, "
                                    "units and ranges: docs/stage.md; a motor/gear/drive 'name' must be a "
                                    "catalogue part (RE 30, RE 65, ...) unless all its values are given.")
-    d.add_argument("--axis", choices=("primary", "secondary", "both"), default="both")
+    d.add_argument("--axis", choices=("primary", "secondary", "both"), default="both",
+                   help="which stage axis to design")
     d.add_argument("--method", choices=("loopshape", "convex"), default=None,
                    help="tuning method (default: each axis's design.method, loopshape)")
     d.add_argument("--config", metavar="FILE.toml", default=None, help="parameter overrides (TOML, UTF-8)")

@@ -104,6 +104,9 @@ class Solution:
     trajectories : dict
         ``"t"`` and every state, control and path output at the nodes (filled for JSON; a detached
         solution samples from it).
+    units : dict
+        name -> unit of every declared name, output and integral, ``"T"`` and ``"t"`` (filled from the
+        problem, kept in JSON): see :meth:`unit` and :meth:`table`.
     nlp : Collocation or None
         The NLP this solution is a view on (None when loaded from JSON without it).
     """
@@ -132,6 +135,7 @@ class Solution:
     lam_g: np.ndarray | None = None
     c: np.ndarray | None = None
     trajectories: dict = dataclasses.field(default_factory=dict)
+    units: dict = dataclasses.field(default_factory=dict)
     nlp: object = dataclasses.field(default=None, repr=False)
     # the view's own: the point values of w on its NLP (recomputed on attaching, never serialised)
     _points: dict | None = dataclasses.field(default=None, init=False, repr=False)
@@ -303,7 +307,8 @@ class Solution:
 
     def value(self, item):
         """Value of a time-independent quantity: a variable, parameter, ``"T"``, an integral, a point output,
-        or any point expression (e.g. ``ocp.at_t0(u)``)."""
+        or any point expression (e.g. ``ocp.at_t0(u)``), in the unit the problem declared for it
+        (:meth:`unit`): angles in rad, rates and ω₁ (``"natural_frequency"``) in rad/s, not Hz."""
         if isinstance(item, str):
             for store in (self.variables, self.parameters, self.integrals):
                 if item in store:
@@ -332,6 +337,44 @@ class Solution:
                              "use sample()")
         return _scalar(self._point_function(expr)(*self._point_args()))
 
+    def unit(self, name: str) -> str:
+        """The unit of a named value, as the problem declared it: a state, control, variable, parameter,
+        output or integral, ``"T"`` and ``"t"`` (``"s"``); ``""`` for a dimensionless one and for
+        ``"objective"`` (the problem's scaled cost). Angles are ``"rad"``, angular rates ``"rad/s"``:
+        e.g. ``unit("natural_frequency")`` is ``"rad/s"`` (ω₁, not Hz; the summaries' ``*_hz`` keys are
+        Hz). Works on a solution loaded from JSON too (the units are stored with it)."""
+        if not isinstance(name, str):
+            raise InputError(f"a name must be a string, got {name!r}")
+        units = self._units()
+        if name == "objective":
+            return ""
+        if name not in units:
+            known = ", ".join(units) or "none"
+            raise InputError(f"{name!r} is not a name of this solution's problem (known: {known})")
+        return units[name]
+
+    def _units(self) -> dict:
+        if not self.units and self.nlp is not None:
+            o = self.nlp.ocp
+            units = {n: o.declared(n).unit for kind in ("state", "control", "variable", "parameter")
+                     for n in o.names(kind)}
+            units.update({n: u for n, (_, u) in o.outputs.items()})
+            units.update({i.name: i.unit for i in o.integrals})
+            units.update(T="s", t="s")
+            self.units = units
+        return self.units
+
+    def table(self) -> list[dict]:
+        """The static values as rows ``{"name", "kind", "value", "unit"}``: every variable, parameter and
+        integral, then ``T`` (angles in rad and rates in rad/s as declared; convert for display)."""
+        rows = []
+        for kind, store in (("variable", self.variables), ("parameter", self.parameters),
+                            ("integral", self.integrals)):
+            rows.extend({"name": n, "kind": kind, "value": v, "unit": self._units().get(n, "")}
+                        for n, v in store.items())
+        rows.append({"name": "T", "kind": "horizon", "value": self.T, "unit": "s"})
+        return rows
+
     def integral(self, item) -> float:
         """∫ over the horizon of a declared integral (by name) or of any path expression (same quadrature)."""
         if isinstance(item, str) and item in self.integrals:
@@ -358,7 +401,8 @@ class Solution:
         return float(h * np.sum(np.tile(nlp.scheme.weights, nlp.N) * vals.reshape(nlp.N * nlp.scheme.degree, -1)[:, 0]))
 
     def sample(self, item, grid="nodes", *, refine: int = 1):
-        """(t, values) of a state, control, output or any expression on a grid.
+        """(t, values) of a state, control, output or any expression on a grid, in its declared unit
+        (:meth:`unit`: angles in rad, angular rates in rad/s).
 
         Parameters
         ----------
@@ -505,7 +549,7 @@ class Solution:
             "periodic": self.periodic, "active_bounds": self.active_bounds, "warnings": self.warnings,
             "checks": self.checks, "iterations": self.iterations, "timings": self.timings, "stats": self.stats,
             "max_constraint_violation": self.max_constraint_violation, "summary": self.summary,
-            "sweep_value": self.sweep_value,
+            "sweep_value": self.sweep_value, "units": self._units(),
         }
         if with_trajectories:
             if not self.trajectories and self.nlp is not None and self.w is not None and np.all(np.isfinite(self.w)):
@@ -545,6 +589,7 @@ class Solution:
         self.summary = dict(d.get("summary", {}))
         self.sweep_value = None if d.get("sweep_value") is None else float(d["sweep_value"])
         self.trajectories = {k: np.asarray(v, float) for k, v in (d.get("trajectories") or {}).items()}
+        self.units = dict(d.get("units") or {})
         for key in ("w", "lam_x", "lam_g"):
             if d.get(key) is not None:
                 setattr(self, key, np.array([np.nan if v is None else v for v in d[key]], float))

@@ -712,10 +712,17 @@ def write_report(results: list[StudyResult], ctx: Context) -> pathlib.Path:
     figs = sorted(p.name for p in ctx.out.glob("*.png"))
     if figs:
         lines += ["", "Figures: " + ", ".join(f"[{f}]({f})" for f in figs)]
+    from flapopt.provenance import provenance
+
+    prov = provenance()
+    lines += ["", f"flapopt {prov['flapopt']} (commit {prov['git_commit'] or 'unknown'}), CasADi {prov['casadi']}, "
+              f"Ipopt {prov['ipopt']}; `{' '.join(prov['command'])}`, {prov['start_time']} to {prov['end_time']}, "
+              f"{prov['cpu_count']} CPUs."]
     md = ctx.out / "REPRODUCTION.md"
     md.write_text("\n".join(lines) + "\n")
     (ctx.out / "reproduction.json").write_text(json.dumps(
-        {"fast": ctx.fast, "studies": [{"name": r.name, "status": r.status, "seconds": r.seconds,
+        {"provenance": prov, "fast": ctx.fast,
+         "studies": [{"name": r.name, "status": r.status, "seconds": r.seconds,
                                         "message": r.message} for r in results], "rows": table(results)},
         indent=1, default=float))
     return md
