@@ -14,3 +14,13 @@ def osc():
 
     nlp = oscillator().transcribe(intervals=30)
     return nlp, nlp.solve()
+
+
+@pytest.fixture
+def dirs(tmp_path, monkeypatch):
+    """``inputs`` for the files a case needs; the commands run in an empty ``work`` directory."""
+    inputs, work = tmp_path / "inputs", tmp_path / "work"
+    inputs.mkdir()
+    work.mkdir()
+    monkeypatch.chdir(work)
+    return tmp_path, inputs

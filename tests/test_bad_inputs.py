@@ -271,16 +271,6 @@ def _tree(root: Path) -> dict[str, int]:
     return {str(p.relative_to(root)): (p.stat().st_size if p.is_file() else -1) for p in sorted(root.rglob("*"))}
 
 
-@pytest.fixture
-def dirs(tmp_path, monkeypatch):
-    """``inputs`` for the files a case needs; the commands run in an empty ``work`` directory."""
-    inputs, work = tmp_path / "inputs", tmp_path / "work"
-    inputs.mkdir()
-    work.mkdir()
-    monkeypatch.chdir(work)
-    return tmp_path, inputs
-
-
 def test_there_are_enough_cases():
     assert len(CASES) >= 45
 

@@ -79,16 +79,6 @@ def _is_char_device(path: pathlib.Path) -> bool:
     return stat.S_ISCHR(os.lstat(path).st_mode)
 
 
-@pytest.fixture
-def dirs(tmp_path, monkeypatch):
-    """``inputs`` for the files a case needs; the commands run in an empty ``work`` directory."""
-    inputs, work = tmp_path / "inputs", tmp_path / "work"
-    inputs.mkdir()
-    work.mkdir()
-    monkeypatch.chdir(work)
-    return tmp_path, inputs
-
-
 def _one_line(err: str) -> str:
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1, err

@@ -252,7 +252,7 @@ FIXED = [
 @pytest.mark.parametrize(("problem", "setting", "words"), [f[1:] for f in FIXED], ids=[f[0] for f in FIXED])
 def test_fixed_settings_the_scripts_refuse_are_refused_before_any_build(tmp_path, capsys, problem, setting, words):
     if not problem.exists():
-        pytest.skip(f"{problem.name} not present")
+        raise AssertionError(f"{problem} is missing: the batch factories under test live there")
     code, err, _ = _run(capsys, tmp_path, _spec(tmp_path, f"[fixed]\n{setting}\n{ONE}", problem=problem))
     assert code == 2
     _one_line(err, *words)
