@@ -1,7 +1,8 @@
 """Minimum-time stroke-deviation phase transitions, and the seed's Ch. 4 steering studies.
 
     python problems/phase_transition.py [--target-yaw-rate-deg-s 800] [--torque-limit-Nm X]
-                                        [--intervals 40] [--free-start] [--no-seed-studies] [--json]
+                                        [--intervals 40] [--free-start] [--single-start]
+                                        [--no-seed-studies] [--json]
 
 The Table 4.1 hawkmoth (rigid wings, x_s = b, γ₀ = 10°) with its body pinned about the yaw axis
 (I_ZZ,B = 2.43e-7 kg·m²). The full nonlinear two-wing model (flapopt.design.phase_transition) is solved
@@ -11,7 +12,9 @@ with free final time for
 (b) the minimum time to move the phases from π to 5π/4 (right) and 3π/4 (left), the seed's
     transition, and the minimum peak torque for that transition in the seed's duration (1 wingbeat);
 
-under the deviation-actuator torque bound (default: the peak torque of the seed's quintic). The
+under the deviation-actuator torque bound (default: the peak torque of the seed's quintic), each from
+several starts (flapopt.design.transition_search: the best, how many starts reached it, the spread of the
+distinct optima; ``--single-start`` for one start). The
 seed studies (order decomposition, Fig. 4.5–4.7, 4.9–4.11, the 0.2 % and 800 °/s claims) are
 computed on the way. Writes results/phase_transition/: summary.json and the figures.
 """
@@ -53,6 +56,7 @@ from flapopt.cli._script import (
     write_text,
 )
 from flapopt.design.phase_transition import PhaseTransitionProblem, TransitionSpec, summarise
+from flapopt.design.transition_search import multistart, report
 from flapopt.model.presets import bumblebee, fruitfly, hawkmoth_ch4
 
 
@@ -69,6 +73,9 @@ def parse_args(argv=None):
     p.add_argument("--out", default="results/phase_transition", help="output directory")
     figures_flag(p)
     p.add_argument("--no-seed-studies", action="store_true", help="only the optimal-control problems")
+    p.add_argument("--single-start", action="store_true",
+                   help="solve (a) and (b) from the default start only, instead of the multistart "
+                        "(quintics of 1, 2, 3 wingbeats, excursions x0.5, 1, 2; 8 start phases with --free-start)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
     check_intervals(p, a.intervals, a.degree)
@@ -100,8 +107,11 @@ def main(argv=None) -> int:
     # 2. (a) minimum time to the target yaw rate and back to a symmetric steady wingbeat
     grid = {"intervals": args.intervals, "degree": args.degree}
     yaw = PhaseTransitionProblem(TransitionSpec(kind="yaw_rate", **common), **grid)
-    sol_a = yaw.solve(torque_limit=limit)
+    search_a = None if args.single_start else multistart(yaw, torque_limit=limit)
+    sol_a = yaw.solve(torque_limit=limit) if search_a is None else search_a["best"]
     res_a = summarise(yaw, sol_a)
+    if search_a is not None:
+        res_a["multistart"] = report(search_a)
     res_a["resimulated_final_yaw_rate_deg_s"] = yaw.resimulate(sol_a)["final_yaw_rate"] * RAD_S_TO_DEG_S
     phi_end = float(sol_a["solution"]["x_start"][-1, 0])
     res_a["final_phase_rad"] = phi_end
@@ -113,8 +123,11 @@ def main(argv=None) -> int:
     res_aq["shorter_than_quintic_percent"] = 100.0 * (1.0 - res_aq["transition_time_s"] / T_q)
 
     # 3. (b) minimum time for the seed's phase move, and minimum torque in the seed's duration
-    sol_b = move.solve(torque_limit=limit)
+    search_b = None if args.single_start else multistart(move, torque_limit=limit)
+    sol_b = move.solve(torque_limit=limit) if search_b is None else search_b["best"]
     res_b = summarise(move, sol_b)
+    if search_b is not None:
+        res_b["multistart"] = report(search_b)
     res_b["resimulated_final_yaw_rate_deg_s"] = move.resimulate(sol_b)["final_yaw_rate"] * RAD_S_TO_DEG_S
     sol_bt = move.solve(duration=T_q)
     res_bt = summarise(move, sol_bt)

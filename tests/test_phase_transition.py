@@ -155,3 +155,39 @@ def test_coarse_grid_is_skipped_on_small_grids_and_checked():
     for bad in (1, 2.5, "10"):
         with pytest.raises(InputError, match="coarse_intervals"):
             PhaseTransitionProblem(TransitionSpec(kind="phase"), intervals=20, coarse_intervals=bad)
+
+
+def test_multistart_reports_the_best_its_confirmation_and_the_spread(quintic):
+    """Free start instant: several local optima; the best is the minimum over the starts, and the
+    default single start's optimum is one of the optima found (or worse than the best)."""
+    from flapopt.design.transition_search import multistart, report
+
+    p = PhaseTransitionProblem(TransitionSpec(kind="yaw_rate", free_start=True), intervals=16)
+    s = multistart(p, torque_limit=quintic["peak_torque"], guess_wingbeats=(1.0, 2.0, 3.0),
+                   start_phases=(0.0, 0.5 * math.pi, math.pi, -0.5 * math.pi))
+    r = report(s)
+    json.dumps(r)  # JSON-friendly
+    assert r["starts_run"] == 4 * 3 * 3 and r["starts_converged"] >= 2
+    conv = [x for x in r["starts"] if x["success"]]
+    best = min(x["objective"] for x in conv)
+    assert r["optima"][0]["objective"] == pytest.approx(best, rel=1e-12)
+    assert s["best"]["result"].objective == pytest.approx(best, rel=1e-12)
+    assert sum(o["starts"] for o in r["optima"]) == r["starts_converged"]
+    assert r["starts_at_best"] == r["optima"][0]["starts"] and r["confirmed"] == (r["starts_at_best"] >= 2)
+    objs = [o["objective"] for o in r["optima"]]
+    assert objs == sorted(objs)
+    assert r["spread_percent"] == pytest.approx(100 * (objs[-1] / objs[0] - 1), rel=1e-9)
+    assert all(-math.pi <= x["start_phase_rad"] <= math.pi for x in conv)
+    single = p.solve(torque_limit=quintic["peak_torque"])
+    assert single["success"] and single["result"].objective >= best * (1 - 1e-9)
+    # each reported optimum is a converged point reaching the target
+    assert abs(s["best"]["final_yaw_rate"] - p.spec.target_yaw_rate) <= 1e-6 * p.spec.target_yaw_rate
+
+
+def test_multistart_rejects_bad_starts(move):
+    from flapopt.design.transition_search import multistart
+
+    with pytest.raises(InputError, match="guess_wingbeats"):
+        multistart(move, torque_limit=1e-3, guess_wingbeats=(0.0,))
+    with pytest.raises(InputError, match="excursion_scales"):
+        multistart(move, torque_limit=1e-3, excursion_scales=())

@@ -190,7 +190,8 @@ class PhaseTransitionProblem:
         T = ocp.variable("T", unit="s", bounds=(0.05 * self.T_wb, s.max_wingbeats * self.T_wb), scale=self.T_wb,
                          guess=self.T_wb)
         ocp.set_horizon(T)  # free final time
-        theta_s = ocp.variable("start_phase", unit="rad", bounds=(-math.pi, math.pi))
+        # the start instant is periodic: unbounded, so no optimum sits on an artificial bound at ±π
+        theta_s = ocp.variable("start_phase", unit="rad")
         tau_max = ocp.variable("torque_max", unit="N·m", bounds=(0.0, None), scale=TAU_REF, guess=TAU_REF)
         phi_r = ocp.state("phi_right", unit="rad")
         dphi_r = ocp.state("phase_rate_right", unit="rad/s", bounds=(-rb, rb), scale=om)
@@ -232,11 +233,13 @@ class PhaseTransitionProblem:
         return ocp
 
     # -- the seed's quintic, as a point of the same problem ---------------------------------
-    def quintic_profile(self, duration: float, kind: str | None = None):
+    def quintic_profile(self, duration: float, kind: str | None = None, excursion_scale: float = 1.0):
         """φ_R, φ̇_R, φ̈_R, φ_L, … of a quintic transition as functions of t (arrays), and its duration.
 
         ``kind="phase"``: φ₀ → φ_f (the seed's transition, Fig. 4.8); ``"yaw_rate"``: a quintic
         out-and-back φ₀ → φ₀ ± Δ → φ₀ in two halves (used as a start), Δ = |φ_f,R − φ₀|.
+        ``excursion_scale`` multiplies Δ of the out-and-back (a different start for the multistart
+        of :mod:`flapopt.design.transition_search`; the phase move always ends at φ_f).
         """
         s_ = self.spec
         kind = kind or s_.kind
@@ -253,6 +256,7 @@ class PhaseTransitionProblem:
                 a, b, c = (np.asarray(v).ravel() for v in fq(sc[None, :]))
                 b, c = b / duration, c / duration**2
             else:  # out and back
+                d_r, d_l = excursion_scale * d_r, excursion_scale * d_l
                 h = 0.5 * duration
                 up = t < h
                 sc = np.clip(np.where(up, t / h, (t - h) / h), 0, 1)
@@ -278,9 +282,10 @@ class PhaseTransitionProblem:
                 "peak_torque": float(np.abs(tau).max()), "final_yaw_rate": float(wB[-1])}
 
     # -- solving -------------------------------------------------------------------------
-    def initial_guess(self, duration: float, torque_max: float, start_phase: float = 0.0) -> dict:
+    def initial_guess(self, duration: float, torque_max: float, start_phase: float = 0.0,
+                      excursion_scale: float = 1.0) -> dict:
         """Start from the quintic (kind b) or a quintic out-and-back (kind a) of the given duration."""
-        prof, _ = self.quintic_profile(duration)
+        prof, _ = self.quintic_profile(duration, excursion_scale=excursion_scale)
         ev = self.evaluate_profile(prof, duration, start_phase, n=1001)  # a start: 1001 points resolve it
 
         def momentum(t):
@@ -296,7 +301,8 @@ class PhaseTransitionProblem:
                 "momentum": momentum, "phase_acceleration": lambda t: prof(t)[:, [2, 5]]}
 
     def solve(self, *, torque_limit: float | None = None, duration: float | None = None,
-              guess_duration: float | None = None, start=None, start_phase: float = 0.0) -> dict:
+              guess_duration: float | None = None, start=None, start_phase: float = 0.0,
+              excursion_scale: float = 1.0) -> dict:
         """Minimum time under ``torque_limit`` (N·m), or minimum peak torque for a fixed ``duration`` (s).
 
         Exactly one of ``torque_limit`` and ``duration`` is given.
@@ -333,7 +339,7 @@ class PhaseTransitionProblem:
         t0 = time.perf_counter()
         coarse = None
         if start is None:
-            quintic = self.initial_guess(tg, tau_g, start_phase)
+            quintic = self.initial_guess(tg, tau_g, start_phase, excursion_scale)
             start = quintic
             if self.coarse_nlp is not None:
                 c = self.coarse_nlp.solve(guess=quintic, fix=fix, parameters=weights)
@@ -415,7 +421,8 @@ def summarise(problem: PhaseTransitionProblem, out: dict) -> dict:
             "transition_wingbeats": out["T"] / problem.T_wb,
             "final_yaw_rate_deg_s": out["final_yaw_rate"] * RAD_S_TO_DEG_S,
             "peak_deviation_torque_Nm": out["peak_torque"], "torque_bound_Nm": out["torque_max"],
-            "start_phase_rad": out["start_phase"], "iterations": r.iterations,
+            "start_phase_rad": math.remainder(out["start_phase"], 2.0 * math.pi)  # periodic: reported in (−π, π]
+            if math.isfinite(out["start_phase"]) else out["start_phase"], "iterations": r.iterations,
             "coarse_start": out.get("coarse"),
             "solve_time_s": out.get("solve_s", r.timings.get("solve_s")), "build_time_s": r.timings.get("build_s"),
             "max_constraint_violation": r.max_constraint_violation, "active_bounds":
