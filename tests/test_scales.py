@@ -37,3 +37,20 @@ def test_rigid_hover_optimum_is_as_tight_for_small_fliers(name):
     assert p == pytest.approx(p_ref, rel=1e-9)
     assert abs(sol.variables["roll_amplitude"] - ref.variables["roll_amplitude"]) < 1e-8
     assert 1 / 3 < p / hp.scales.power_W < 3  # the power scale is of the order of the optimum
+
+
+@pytest.mark.parametrize("name", ["fruitfly", "bumblebee", "hawkmoth-ch4"])
+def test_torque_like_scales_follow_power_over_frequency(name):
+    """Hinge, spring and actuator scales per flier: stiffness · 2πf / power and damping · (2πf)² / power are
+    the same dimensionless numbers for every flier (torque per radian ∝ P/f); the transmission is hardware."""
+    ref, ins = hawkmoth_ch5(), preset(name)
+    s, s0 = scales_for(ins), scales_for(ref)
+    for key in ("hinge_stiffness", "spring_stiffness", "actuator_stiffness"):
+        g = getattr(s, key) * ins.frequency / s.power_W
+        g0 = getattr(s0, key) * ref.frequency / s0.power_W
+        assert g == pytest.approx(g0, rel=1e-12), key
+    assert s.hinge_damping * ins.frequency**2 / s.power_W == pytest.approx(
+        s0.hinge_damping * ref.frequency**2 / s0.power_W, rel=1e-12)
+    assert s.transmission == s0.transmission
+    if name == "fruitfly":  # 8 µW at 254 Hz against 0.05 W at 25 Hz: the hinge scale moves by ~1e-5
+        assert s.hinge_stiffness < 1e-3 * s0.hinge_stiffness

@@ -11,7 +11,11 @@ magnitudes move between fliers:
   span R, fluid density ρ;
 * modal amplitude: a tip deflection proportional to the span of a wing of mass m_w, q ∝ √m_w R
   (the modal coordinates are mass-normalised, √kg·m); modal rates and angle rates ∝ f,
-  accelerations ∝ f², jerks ∝ f³; the natural frequency ∝ f.
+  accelerations ∝ f², jerks ∝ f³; the natural frequency ∝ f;
+* torque-like quantities (the passive hinge's stiffness N·m/rad, a parallel roll spring, an
+  actuator's linear stiffness seen through a fixed transmission): the drive torque per radian,
+  ∝ power / f; damping (N·m·s/rad) ∝ power / f²; the transmission ratio (rad/m) is the actuator's
+  hardware and does not scale with the flier.
 
 Each factor is a ratio to the same expression evaluated for the reference flier
 (:func:`flapopt.model.presets.hawkmoth_ch5`), so for it the scales are exactly the reference values
@@ -28,9 +32,13 @@ from flapopt.model.constants import G
 from flapopt.model.presets import Insect, hawkmoth_ch5
 
 REFERENCE = {"power_W": 0.05, "modal_amplitude": 1e-5, "modal_rate": 300.0 * 1e-5,
-             "natural_frequency": 2 * math.pi * 100.0, "rate": 200.0, "acceleration": 5e4, "jerk": 1e7}
+             "natural_frequency": 2 * math.pi * 100.0, "rate": 200.0, "acceleration": 5e4, "jerk": 1e7,
+             "hinge_stiffness": 1e-4, "hinge_damping": 1e-7, "spring_stiffness": 1e-2, "actuator_stiffness": 1e3,
+             "transmission": 3e3}
 """The reference flier's scales (SI): P_RMS ≈ 0.05 W, modal amplitude at the optimum, modal rate ≈ amplitude ·
-2π·50 Hz, ω₁ ≈ 2π·100 Hz, and the angle derivatives of a 25 Hz wingbeat (rad/s, rad/s², rad/s³)."""
+2π·50 Hz, ω₁ ≈ 2π·100 Hz, the angle derivatives of a 25 Hz wingbeat (rad/s, rad/s², rad/s³), the passive
+pitch hinge (N·m/rad, N·m·s/rad), a parallel roll spring (N·m/rad), an actuator's linear stiffness (N/m) and
+its transmission ratio (rad/m) — the values the passive-pitch and actuator problems were built with."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,6 +52,11 @@ class Scales:
     rate: float  # rad/s
     acceleration: float  # rad/s²
     jerk: float  # rad/s³
+    hinge_stiffness: float  # N·m/rad
+    hinge_damping: float  # N·m·s/rad
+    spring_stiffness: float  # N·m/rad
+    actuator_stiffness: float  # N/m
+    transmission: float  # rad/m
 
 
 def _magnitudes(insect: Insect) -> tuple[float, float, float]:
@@ -65,7 +78,11 @@ def scales_for(insect: Insect) -> Scales:
     p, q, f = _magnitudes(insect)
     p0, q0, f0 = _reference()
     rp, rq, rf = p / p0, q / q0, f / f0
+    rt = rp / rf  # torque per radian
     ref = REFERENCE
     return Scales(power_W=ref["power_W"] * rp, modal_amplitude=ref["modal_amplitude"] * rq,
                   modal_rate=ref["modal_rate"] * rq * rf, natural_frequency=ref["natural_frequency"] * rf,
-                  rate=ref["rate"] * rf, acceleration=ref["acceleration"] * rf ** 2, jerk=ref["jerk"] * rf ** 3)
+                  rate=ref["rate"] * rf, acceleration=ref["acceleration"] * rf ** 2, jerk=ref["jerk"] * rf ** 3,
+                  hinge_stiffness=ref["hinge_stiffness"] * rt, hinge_damping=ref["hinge_damping"] * rt / rf,
+                  spring_stiffness=ref["spring_stiffness"] * rt, actuator_stiffness=ref["actuator_stiffness"] * rt,
+                  transmission=ref["transmission"])
