@@ -14,7 +14,10 @@
 4. The wingbeat-averaged body model (AD of the cycle-averaged Jacobian, a control.StateSpace) with its
    eigenvalues beside the Floquet exponents log(mu)/T.
 
-Writes results/free_flight/summary.json (``--out``); ``--json`` prints it.
+Writes to results/free_flight/ (``--out``): summary.json (``--json`` prints it), trajectories.csv (one
+wingbeat of the orbit: body states in N and B, both wings' angles; provenance as ``#`` lines), and the
+figures orbit.png (body motion over the beat) and floquet_multipliers.png (on the unit circle, against
+exp(λT) of the averaged model); ``--no-figures`` skips the figures.
 """
 
 from __future__ import annotations
@@ -27,10 +30,19 @@ import time
 import numpy as np
 
 from flapopt.analysis.free_flight_stability import averaged_model, collocation_longitudinal, floquet_analysis
-from flapopt.cli._script import Parser, check_intervals, output_directory, run, with_provenance, write_text
+from flapopt.cli._script import (
+    Parser,
+    check_intervals,
+    figures_flag,
+    output_directory,
+    run,
+    with_provenance,
+    write_text,
+)
 from flapopt.design.free_hover import FreeHoverProblem, FreeHoverSpec, summarise
 from flapopt.design.hover import HoverProblem, HoverSpec
 from flapopt.model.presets import PRESETS, preset
+from flapopt.plotting.free_hover import orbit_columns, plot_multipliers, plot_orbit, write_orbit
 
 
 def parse_args(argv=None):
@@ -46,6 +58,7 @@ def parse_args(argv=None):
                         "for an 8-iteration solve)")
     p.add_argument("--out", default="results/free_flight", help="output directory")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    figures_flag(p)
     a = p.parse_args(argv)
     check_intervals(p, a.intervals, a.degree)
     if not (math.isfinite(a.roll_mean_guess_deg) and abs(a.roll_mean_guess_deg) <= 60.0):
@@ -122,7 +135,15 @@ def main(argv=None) -> int:
         "floquet_exponents_per_s": [{"group": m["group"], "motion": m["motion"], "exponent": m["exponent_per_s"]}
                                     for m in fa["modes"]],
         "note": "modes held on their trim motion (quasi-static); B = C = I: the inputs are state disturbances"}
-    write_text(out / "summary.json", json.dumps(with_provenance(summary), indent=2, default=float))
+    with_provenance(summary)
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
+    cols = orbit_columns(free, sol)
+    write_orbit(out / "trajectories.csv", cols, provenance=summary["provenance"])
+    if not args.no_figures:
+        title = f"{args.preset}: free hover trim, P_RMS {trim['power_rms_W']:.4g} W"
+        plot_orbit(out / "orbit.png", cols, title=title)
+        plot_multipliers(out / "floquet_multipliers.png", fa["modes"], av["eigenvalues"], sol.T,
+                         title=f"{args.preset}: {summary['classification']}")
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
     else:

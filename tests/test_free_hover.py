@@ -175,5 +175,18 @@ def test_script_json_runs(tmp_path):
     assert {"mass_kg", "inertia_body_kg_m2", "com_body_m", "hinge_right_body_m"} <= set(s["body"])
     assert s["pinned_optimum"]["power_rms_W"] > 0 and s["trim"]["power_rms_W"] > 0
     assert json.loads((tmp_path / "ff" / "summary.json").read_text())["classification"] == s["classification"]
+    # the orbit file: provenance header, body states and both wings' angles; it closes over the period
+    from flapopt.plotting.hover import read_trajectories
+
+    cols, record = read_trajectories(tmp_path / "ff" / "trajectories.csv")
+    assert record["command"] and record["flapopt"]
+    assert {"position_inertial_z_m", "quaternion_0", "pitch_rad", "omega_body_y_rad_s", "right_roll_rad",
+            "left_deviation_rad"} <= set(cols)
+    q = np.stack([cols[f"quaternion_{i}"] for i in range(4)], axis=1)
+    # the collocated quaternion, sampled between the nodes of N = 12: |q| = 1 to the interpolation error
+    assert np.max(np.abs(np.linalg.norm(q, axis=1) - 1.0)) < 1e-4
+    assert np.max(np.abs(cols["omega_body_x_rad_s"])) < 1e-9  # symmetric trim: no roll rate
+    for name in ("orbit.png", "floquet_multipliers.png"):
+        assert (tmp_path / "ff" / name).stat().st_size > 1000
     bad = subprocess.run([*cmd[:2], "--intervals", "0"], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
