@@ -9,6 +9,16 @@
      "platform": "Linux-x86_64", "cpu_count": 2, "command": ["problems/hover_power.py", "--starts", "3"],
      "start_time": "2026-12-20T16:40:00.123456+00:00", "end_time": "2026-12-20T16:40:03.2+00:00"}
 
+Text files that cannot hold a JSON key (the ``trajectories.csv`` of ``problems/hover_power.py`` and
+``flapopt hover``) start with the same record as ``#`` comment lines, one key a line with its value in
+JSON (:func:`comment_header`; read back by :func:`read_comment_header`)::
+
+    # provenance of this file (flapopt; one key a line, values in JSON)
+    # flapopt: "0.1.0"
+    # git_commit: "fa8459b…"
+    # command: ["problems/hover_power.py", "--starts", "3"]
+    # …
+
 No host name, user name or path outside the command line is recorded (results get shared). The git
 commit is that of the checkout flapopt is imported from, ``None`` outside a git checkout or without git;
 asking never fails and never takes more than a few seconds. Only the standard library is imported here
@@ -21,6 +31,7 @@ import datetime
 import functools
 import importlib.metadata
 import importlib.util
+import json
 import os
 import pathlib
 import platform
@@ -140,3 +151,61 @@ def version_text() -> str:
         head += f" (git {commit[:12]}{', modified' if dirty else ''})"
     rest = ", ".join(f"{k} {v[k] or 'unknown'}" for k in ("casadi", "ipopt", "numpy", "scipy", "python"))
     return f"{head}\n{rest}"
+
+
+HEADER_TITLE = "provenance of this file (flapopt; one key a line, values in JSON)"
+"""The first comment line of :func:`comment_header`."""
+
+
+def comment_header(record: dict | None = None, prefix: str = "# ") -> str:
+    """The provenance ``record`` (default: :func:`provenance` now) as comment lines for a text file.
+
+    Parameters
+    ----------
+    record : dict, optional
+        A provenance record (keys :data:`KEYS`); default ``provenance()``.
+    prefix : str
+        What starts every line (``"# "``: skipped by ``numpy.loadtxt``, ``pandas.read_csv(comment="#")``).
+
+    Returns
+    -------
+    str
+        ``1 + len(record)`` lines, each ending in a newline: :data:`HEADER_TITLE`, then ``key: value``
+        with the value in JSON (one line each, non-ASCII escaped).
+    """
+    record = provenance() if record is None else record
+    lines = [HEADER_TITLE, *(f"{k}: {json.dumps(v, ensure_ascii=True)}" for k, v in record.items())]
+    return "".join(f"{prefix}{line}\n" for line in lines)
+
+
+def read_comment_header(lines, prefix: str = "#") -> dict:
+    """The provenance record of a file that :func:`comment_header` started (``{}`` if it has none).
+
+    Parameters
+    ----------
+    lines : iterable of str
+        The file's lines; reading stops at the first line not starting with ``prefix``.
+    prefix : str
+        The comment character.
+
+    Returns
+    -------
+    dict
+        key -> value (JSON-decoded) of every ``key: value`` comment line after :data:`HEADER_TITLE`.
+    """
+    record: dict = {}
+    seen_title = False
+    for line in lines:
+        if not line.startswith(prefix):
+            break
+        text = line[len(prefix):].strip()
+        if text == HEADER_TITLE:
+            seen_title = True
+            continue
+        key, sep, value = text.partition(": ")
+        if seen_title and sep:
+            try:
+                record[key] = json.loads(value)
+            except ValueError:
+                record[key] = value
+    return record

@@ -1,8 +1,9 @@
 """Results say where they came from: versions, commit, command line, times, CPU count (no host name).
 
 Checked on what is written: a problem script's and ``flapopt hover``'s summary.json (tiny settings),
-``flapopt reproduce``'s reproduction.json and REPRODUCTION.md, and a batch store's meta table as
-``flapopt results`` shows it.
+``flapopt reproduce``'s reproduction.json and REPRODUCTION.md, a batch store's meta table as
+``flapopt results`` shows it, and the ``#`` header of trajectories.csv (read back by numpy, csv, pandas
+where installed, and flapopt's own reader).
 """
 
 from __future__ import annotations
@@ -124,3 +125,68 @@ def test_a_batch_store_keeps_it_and_results_shows_it(tmp_path):
     first = table.splitlines()[0]
     assert first.startswith(f"provenance: created by flapopt {prov['created']['flapopt']}")
     assert "2 run(s)" in first and f"Ipopt {prov['created']['ipopt']}" in first
+
+
+def test_trajectories_csv_starts_with_it_and_stays_readable(tmp_path):
+    """The trajectories file of hover_power.py / flapopt hover: provenance as ``#`` lines, then a CSV that
+    numpy, csv and pandas (``comment="#"``) read, and flapopt's own reader skips the comments."""
+    import csv
+    import math
+
+    import numpy as np
+
+    from flapopt.analysis.wingbeat import evaluate_wingbeat
+    from flapopt.model.kinematics import Kinematics
+    from flapopt.model.presets import hawkmoth_ch5
+    from flapopt.plotting.hover import read_trajectories, trajectory_columns, write_trajectories
+
+    moth = hawkmoth_ch5(natural_frequency_hz=84.6)
+    kin = Kinematics.harmonic(roll_amplitude=math.radians(59.5), pitch_amplitude=math.radians(68.7),
+                              pitch_phase=1.58, frequency=25.0)
+    kw = {"body_mass": moth.body_mass, "n_times": 40, "with_rigid_reference": False}
+    el = evaluate_wingbeat(moth.wing, kin, moth.coefficients, **kw)
+    rg = evaluate_wingbeat(moth.wing.rigid(), kin, moth.coefficients, **kw)
+    pv.begin(["problems/hover_power.py", "--starts", "2"])
+    path = tmp_path / "trajectories.csv"
+    write_trajectories(path, el, rg)
+    lines = path.read_text().splitlines()
+    header = [line for line in lines if line.startswith("#")]
+    assert lines[: len(header)] == header and len(header) == 1 + len(pv.KEYS)  # the comments come first
+    record = pv.read_comment_header(lines)
+    _check(record, command_has=("problems/hover_power.py", "--starts"))
+    assert record["command"] == ["problems/hover_power.py", "--starts", "2"]  # JSON: exact types back
+    assert record["cpu_count"] == os.cpu_count() and isinstance(record["git_dirty"], bool | None)
+    expected = trajectory_columns(el, rg)
+    # numpy: the comment lines and the names row skipped
+    data = np.loadtxt(path, delimiter=",", comments="#", skiprows=len(header) + 1)
+    assert data.shape == (40, len(expected))
+    named = np.genfromtxt([line for line in lines if not line.startswith("#")], delimiter=",", names=True)
+    assert list(named.dtype.names) == list(expected)
+    # csv after the comments, and flapopt's reader
+    rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
+    assert list(rows[0]) == list(expected) and len(rows) == 40
+    cols, back = read_trajectories(path)
+    assert back == record
+    for name, values in expected.items():
+        np.testing.assert_allclose(cols[name], values, rtol=1e-9, atol=1e-300, err_msg=name)
+        np.testing.assert_allclose(named[name], values, rtol=1e-9, atol=1e-300, err_msg=name)
+    np.testing.assert_allclose(data[:, 0], el.t, rtol=1e-9)
+    try:
+        import pandas
+    except ImportError:
+        pandas = None
+    if pandas is not None:
+        frame = pandas.read_csv(path, comment="#")
+        assert list(frame.columns) == list(expected) and len(frame) == 40
+    # atomic: a second write replaces the file whole, no temporary file left beside it
+    write_trajectories(path, el, rg, provenance={**record, "command": ["x"]})
+    assert pv.read_comment_header(path.read_text().splitlines())["command"] == ["x"]
+    assert [p.name for p in tmp_path.iterdir()] == ["trajectories.csv"]
+
+
+def test_a_comment_header_round_trips_any_record():
+    record = {**pv.provenance(["prog", "a b", 'quote"d', "ünï"]), "git_commit": None}
+    text = pv.comment_header(record)
+    assert all(line.startswith("# ") for line in text.splitlines()) and text.isascii()
+    assert pv.read_comment_header(text.splitlines() + ["t_s,x", "0,1"]) == record
+    assert pv.read_comment_header(["t_s,x", "# flapopt: \"0\""]) == {}  # a header only at the start

@@ -53,7 +53,9 @@ def register(sub) -> None:
         description="Evaluate one steady wingbeat with harmonic kinematics n = n0 sin(2 pi f t + phi) "
                     "(seed §4.2.1). Defaults are the seed's. Out-of-range values are refused (exit 2).")
     p.add_argument("--preset", default=None,
-                   help="hawkmoth-ch4 (default), hawkmoth-ch5, bumblebee or fruitfly")
+                   help="hawkmoth-ch4 (default), hawkmoth-ch5, bumblebee or fruitfly; a preset's wing is rigid "
+                        "unless --natural-frequency-hz is given (then elastic with its own FE modes), except "
+                        "hawkmoth-ch5, elastic with its Table 5.1 mode")
     p.add_argument("--wing", metavar="FILE", default=None,
                    help="a wing definition file (TOML, docs/wings.md) instead of a preset: its flier, "
                         "coefficients and own FE modes")
@@ -76,7 +78,8 @@ def register(sub) -> None:
                         "reach); makes the wing elastic with its own mode shapes (hawkmoth-ch5: Table 5.1; other "
                         "presets and --wing: the FE modes of their definition, stiffness scaled)")
     g.add_argument("--rigid", action="store_true",
-                   help="rigid wing (the default for presets except hawkmoth-ch5; --wing files are elastic)")
+                   help="rigid wing (the default for every preset but hawkmoth-ch5 without "
+                        "--natural-frequency-hz; --wing files are elastic unless --rigid)")
     zlo, zhi = DAMPING_RATIO_RANGE
     p.add_argument("--damping-ratio", type=float, default=None,
                    help=f"modal damping ratio zeta in [{zlo:g}, {zhi:g}] (default: the preset's, 0.01); "

@@ -6,7 +6,10 @@
 * :func:`plot_multistart` — distribution of the multi-start optima (per sweep value when
   ``group_by`` is given), which shows how many starts reach the best local optimum.
 
-Every function takes a store path or a list of rows and returns the matplotlib ``Axes``.
+Every function takes a store path or a list of rows and returns the matplotlib ``Axes``; the axes are
+labelled in words with units (``params.actuator_stiffness_N_per_m`` -> "actuator stiffness (N/m)",
+:func:`flapopt.plotting.axis_label`), legends list only the series drawn, log axes keep their tick
+labels apart (:func:`flapopt.plotting.log_axis`).
 Nothing to plot (no rows) and a key or parameter that no row has are
 :class:`~flapopt.errors.InputError`, raised before a figure is made.
 """
@@ -19,6 +22,7 @@ from pathlib import Path
 
 from flapopt.batch.trade import get_value, pareto_filter
 from flapopt.errors import InputError
+from flapopt.plotting import axis_label, label_axis, legend_if_any, log_axis
 
 __all__ = ["plot_objective_vs", "plot_pareto", "plot_multistart", "check_key", "check_param"]
 
@@ -95,7 +99,7 @@ def _autolog(ax, values) -> None:
     """Use a log axis when the values are positive and span more than two decades."""
     vals = [v for v in values if _num(v)]
     if vals and min(vals) > 0 and max(vals) / min(vals) > 100:
-        ax.set_yscale("log")
+        log_axis(ax, "y")
 
 
 def _num(v) -> bool:
@@ -145,9 +149,8 @@ def plot_objective_vs(source, param: str, *, key: str = "objective", ax=None):
     if bad:
         lo = min((v for _, v in ok), default=0.0)
         ax.plot(bad, [lo] * len(bad), "x", color="C3", label=f"failed ({len(bad)})")
-    ax.set_xlabel(param)
-    ax.set_ylabel(key)
-    ax.legend(loc="best", fontsize="small")
+    label_axis(ax, param, key)
+    legend_if_any(ax, loc="best", fontsize="small")
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -190,9 +193,8 @@ def plot_pareto(source, x_key: str, y_key: str, *, sense: tuple[str, str] = ("mi
         fy = [get_value(r, y_key) for r in front]
         ax.step(fx, fy, "-", where="post", color="C1", alpha=0.6)
         ax.plot(fx, fy, "o", ms=5, color="C1", label=f"Pareto front ({len(front)})")
-    ax.set_xlabel(x_key)
-    ax.set_ylabel(y_key)
-    ax.legend(loc="best", fontsize="small")
+    label_axis(ax, x_key, y_key)
+    legend_if_any(ax, loc="best", fontsize="small")
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -233,8 +235,7 @@ def plot_multistart(source, *, group_by: str | None = None, key: str = "objectiv
     failed = sum(not r.get("success") for r in rows)
     if group_by is None:
         ax.hist([v for _, v in values], bins=bins, color="C0", alpha=0.8)
-        ax.set_xlabel(key)
-        ax.set_ylabel("starts")
+        label_axis(ax, key, "starts")
         ax.set_title(f"{len(values)} successful starts, {failed} failed", fontsize="small")
     else:
         groups: dict = defaultdict(list)
@@ -248,8 +249,7 @@ def plot_multistart(source, *, group_by: str | None = None, key: str = "objectiv
             ax.plot([i - 0.3, i + 0.3], [vs[0], vs[0]], "-", color="C1")
         ax.set_xticks(range(len(labels)), [f"{g:.4g}" if _num(g) else str(g) for g in labels])
         _autolog(ax, [v for _, v in values])
-        ax.set_xlabel(group_by)
-        ax.set_ylabel(key)
-        ax.set_title(f"multi-start optima per {group_by} (line: best); {failed} failed", fontsize="small")
+        label_axis(ax, group_by, key)
+        ax.set_title(f"multi-start optima per {axis_label(group_by)} (line: best); {failed} failed", fontsize="small")
     ax.grid(True, alpha=0.3)
     return ax

@@ -1,4 +1,7 @@
-"""Mode-shape figures: φ_k over the planform with nodal lines (``flapopt modes``, ``flapopt wing show``)."""
+"""Mode-shape figures: φ_k over the planform with nodal lines (``flapopt modes``, ``flapopt wing show``).
+
+The callers write the figure (:func:`flapopt.cli._script.write_png`, whole or not at all).
+"""
 
 from __future__ import annotations
 
@@ -22,11 +25,11 @@ def mode_shape_figure(res, *, strut=None, point_masses=(), title: str | None = N
     mesh : bool
         Draw the triangulation.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.tri import Triangulation
+
+    from flapopt.plotting import label_axis, legend_if_any, pyplot
+
+    plt = pyplot()
 
     n = res.n_modes
     cols = min(n, 4)
@@ -44,14 +47,18 @@ def mode_shape_figure(res, *, strut=None, point_masses=(), title: str | None = N
         if mesh:
             ax.triplot(tri, color="0.6", linewidth=0.2)
         if strut is not None:
-            ax.plot(strut[:, 0] * 1e3, strut[:, 1] * 1e3, color="0.15", linewidth=2.5, label="strut")
+            ax.plot(strut[:, 0] * 1e3, strut[:, 1] * 1e3, color="0.15", linewidth=2.5,
+                    label="strut" if k == 0 else "_strut")  # one legend, on the first panel
         for p in point_masses:
             ax.plot(p.x * 1e3, p.y * 1e3, "k^", markersize=5)
         ax.set_aspect("equal")
         ax.set_title(f"mode {k + 1}: {res.natural_frequency_hz[k]:.4g} Hz\n{res.labels[k]}", fontsize=9)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        fig.colorbar(cs, ax=ax, shrink=0.7, label="phi (1/sqrt(kg))")
+        label_axis(ax, "chordwise x", "spanwise y", x_unit="mm", y_unit="mm")
+        fig.colorbar(cs, ax=ax, shrink=0.7, label="mode shape φ (1/√kg)")
+    if strut is not None or point_masses:
+        if point_masses:
+            axes.ravel()[0].plot([], [], "k^", markersize=5, label="point masses")
+        legend_if_any(axes.ravel()[0], fontsize=7, loc="lower right")
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
