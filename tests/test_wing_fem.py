@@ -445,3 +445,22 @@ def test_thickness_distributions_against_the_plate_module():
                                       / d.mass_properties().mass), n_modes=1, mesh_size=h)
     assert res.natural_frequency[0] > uni.natural_frequency[0]
     assert res.mass_properties.mass == pytest.approx(dt.mass_properties().mass, rel=3e-3)
+
+
+def test_first_moment_and_mode_centroid_of_the_fe_modes():
+    """c_k = ∫φ_k dm of mass-normalised modes: Σ c_k² ≤ moving mass (Bessel: the projection of the
+    constant 1 on orthonormal modes); the strip's bending mode has the clamped-free beam's ∫ m W dy; the
+    hawkmoth's first mode sits near the beam centroid 0.6554 that the passive-pitch axis shift assumes."""
+    d = loads_wing_definition(STRIP)
+    res = wing_modes(d, n_modes=2, mesh_size=0.25e-3)
+    assert np.sum(res.first_moment**2) <= res.moving_mass * (1 + 1e-9)
+    EI, m, L = _strip_beam(d)
+    bL = BETA_L[0]
+    sg = (math.cosh(bL) + math.cos(bL)) / (math.sinh(bL) + math.sin(bL))
+    y = np.linspace(0.0, L, 40001)
+    k = bL / L
+    W = np.cosh(k * y) - np.cos(k * y) - sg * (np.sinh(k * y) - np.sin(k * y))
+    amp = 1.0 / math.sqrt(m * np.trapezoid(W**2, y))
+    assert abs(res.first_moment[0]) == pytest.approx(amp * m * np.trapezoid(W, y), rel=1e-3)
+    moth = wing_modes(preset_definition("hawkmoth-ch5"), n_modes=1)
+    assert moth.mode_centroid[0] == pytest.approx(0.6554, rel=0.01)

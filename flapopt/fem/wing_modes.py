@@ -430,6 +430,19 @@ class WingModes:
     natural_frequency_hz = property(lambda self: self.natural_frequency / (2.0 * math.pi), doc="ω_k/2π (Hz)")
 
     @property
+    def first_moment(self) -> np.ndarray:
+        """c_k = ∫ φ_k dm (√kg), (n,), by the nodal sum: what a rigid translation of the wing excites in
+        mode k. It moves a_x with the pitch axis (a_x' = a_x + Δx c_k for an axis moved by Δx) and is the
+        modes' linear-momentum coupling of :mod:`flapopt.model.free_flight` (``modal_first_moment``)."""
+        return self.nodal_shape.T @ self.nodal_mass
+
+    @property
+    def mode_centroid(self) -> np.ndarray:
+        """a_k,y / (c_k R) (n,): the spanwise centroid of mode k's modal mass over the span — 0.6554 for a
+        chordwise-rigid clamped-free beam mode on the semi-elliptic chord (``BEAM_MODE_CENTROID``)."""
+        return self.a[:, 1] / (self.first_moment * self.definition.planform.span)
+
+    @property
     def b(self) -> np.ndarray:
         """b_k = a_k rotated by +90° (Eq. 2.12), (n, 2), √kg·m."""
         return rotate_90(self.a)
