@@ -65,31 +65,36 @@ def _fig_frequency(r: AxisReport) -> str:
     w, L = r.own["w"], r.own["L"]
     f = w / (2 * math.pi)
     fig, ax = plt.subplots(2, 2, figsize=(11, 7))
-    ax[0, 0].semilogx(f, 20 * np.log10(np.abs(L)))
-    ax[0, 0].axhline(0, color="k", lw=0.5)
-    ax[0, 0].axvline(r.own["crossover"] / (2 * math.pi), color="r", ls="--", lw=0.8)
+    ax[0, 0].semilogx(f, 20 * np.log10(np.abs(L)), label="|L|")
+    ax[0, 0].axhline(0, color="k", lw=0.5, label="0 dB")
+    fc = r.own["crossover"] / (2 * math.pi)
+    ax[0, 0].axvline(fc, color="r", ls="--", lw=0.8, label=f"crossover {fc:.3g} Hz")
     ax[0, 0].set(ylabel="|L| (dB)", title="Bode of L(z)")
+    ax[0, 0].legend(fontsize=8)
     ph = np.unwrap(np.angle(L)) * DEG
     ic = int(np.argmin(np.abs(np.abs(L) - 1.0)))
     ph -= 360.0 * np.round((ph[ic] + 180.0) / 360.0)  # phase near −180° at crossover
-    ax[1, 0].semilogx(f, ph)
-    ax[1, 0].axhline(-180, color="k", lw=0.5)
+    ax[1, 0].semilogx(f, ph, label="arg L")
+    ax[1, 0].axhline(-180, color="k", lw=0.5, label="−180°")
+    ax[1, 0].axvline(fc, color="r", ls="--", lw=0.8, label="crossover")
     ax[1, 0].set(xlabel="frequency (Hz)", ylabel="phase (deg)")
+    ax[1, 0].legend(fontsize=8)
     th = np.linspace(0, 2 * np.pi, 200)
     ms = r.axis.design.ms_max
     ax[0, 1].plot(L.real, L.imag, label="L")
     ax[0, 1].plot(-1 + np.cos(th) / ms, np.sin(th) / ms, "r--", label=f"|S| = {ms:g}")
-    ax[0, 1].plot(-1, 0, "r+")
+    ax[0, 1].plot(-1, 0, "r+", label="−1")
     ax[0, 1].set(xlim=(-3, 1), ylim=(-3, 1), title="Nyquist", aspect="equal")
     ax[0, 1].legend()
     S = np.abs(1 / (1 + L))
     T = np.abs(L / (1 + L))
     ax[1, 1].semilogx(f, 20 * np.log10(S), label="|S|")
     ax[1, 1].semilogx(f, 20 * np.log10(T), label="|T|")
-    ax[1, 1].axhline(20 * np.log10(ms), color="C0", ls=":")
-    ax[1, 1].axhline(20 * np.log10(r.axis.design.mt_max), color="C1", ls=":")
+    ax[1, 1].axhline(20 * np.log10(ms), color="C0", ls=":", label=f"limit |S| ≤ {ms:g}")
+    ax[1, 1].axhline(20 * np.log10(r.axis.design.mt_max), color="C1", ls=":",
+                     label=f"limit |T| ≤ {r.axis.design.mt_max:g}")
     ax[1, 1].set(xlabel="frequency (Hz)", ylabel="dB", ylim=(-40, 10), title="sensitivities")
-    ax[1, 1].legend()
+    ax[1, 1].legend(fontsize=8)
     fig.tight_layout()
     return _png(fig)
 
@@ -115,7 +120,7 @@ def _fig_tracking(r: AxisReport) -> str:
         ax[i, 0].legend(fontsize=8)
         ax[i, 1].plot(s.t, (s.load_ref - s.load_angle) * DEG, "C0", lw=1, label="error with FF")
         ax[i, 1].plot(s0.t, (s0.load_ref - s0.load_angle) * DEG, "C1", lw=0.8, label="error PID only")
-        ax[i, 1].axvspan(s.t[tr.window][0], s.t[tr.window][-1], color="0.9")
+        ax[i, 1].axvspan(s.t[tr.window][0], s.t[tr.window][-1], color="0.9", label="evaluation window")
         ax[i, 1].set(ylabel="error (deg)", xlabel="time (s)")
         ax[i, 1].legend(fontsize=8)
     fig.tight_layout()
@@ -127,16 +132,18 @@ def _fig_current(r: AxisReport) -> str:
     fig, ax = plt.subplots(n, 2, figsize=(11, 3.2 * n), squeeze=False)
     for i, tr in enumerate(r.tracks):
         s, lim = tr.sim, tr.metrics["limits"]
-        ax[i, 0].plot(s.t_sub, s.current, lw=0.6)
-        for v in (lim["peak_current"], -lim["peak_current"]):
-            ax[i, 0].axhline(v, color="r", ls="--", lw=0.8)
-        for v in (lim["rms_current"], -lim["rms_current"]):
-            ax[i, 0].axhline(v, color="orange", ls=":", lw=0.8)
+        ax[i, 0].plot(s.t_sub, s.current, lw=0.6, label="current")
+        for k, v in enumerate((lim["peak_current"], -lim["peak_current"])):
+            ax[i, 0].axhline(v, color="r", ls="--", lw=0.8, label="peak-current limit" if k == 0 else None)
+        for k, v in enumerate((lim["rms_current"], -lim["rms_current"])):
+            ax[i, 0].axhline(v, color="orange", ls=":", lw=0.8, label="RMS-current limit" if k == 0 else None)
         ax[i, 0].set(ylabel="current (A)", xlabel="time (s)", title=f"{tr.trajectory.name}: current")
-        ax[i, 1].plot(s.t_sub, s.voltage, lw=0.6)
-        for v in (lim["voltage"], -lim["voltage"]):
-            ax[i, 1].axhline(v, color="r", ls="--", lw=0.8)
+        ax[i, 0].legend(fontsize=8)
+        ax[i, 1].plot(s.t_sub, s.voltage, lw=0.6, label="voltage")
+        for k, v in enumerate((lim["voltage"], -lim["voltage"])):
+            ax[i, 1].axhline(v, color="r", ls="--", lw=0.8, label="voltage limit" if k == 0 else None)
         ax[i, 1].set(ylabel="voltage (V)", xlabel="time (s)", title=f"{tr.trajectory.name}: voltage")
+        ax[i, 1].legend(fontsize=8)
     fig.tight_layout()
     return _png(fig)
 
