@@ -13,6 +13,7 @@ nav:
       - Steering and minimum-time transitions: steering.md
       - Passive pitch and actuator coupling: passive_pitch.md
       - Free flight (body + two wings): free_flight.md
+      - "Hover control: derivatives, stabiliser, closed loop": hover_control.md
       - Wing modes from plate FE or ABAQUS: fem.md
       - "Bring your own wing: definitions, modes, design map": wings.md
       - Reproducing the dissertation: reproduction.md

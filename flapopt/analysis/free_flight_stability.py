@@ -42,7 +42,7 @@ LONG_NAMES = ("surge", "heave", "pitch")
 LAT_NAMES = ("sway", "roll", "yaw")
 
 
-def _qmul(a, b):
+def quaternion_product(a, b):
     a0, av, b0, bv = a[0], np.asarray(a[1:]), b[0], np.asarray(b[1:])
     return np.r_[a0 * b0 - av @ bv, a0 * bv + b0 * av + np.cross(av, bv)]
 
@@ -50,7 +50,7 @@ def _qmul(a, b):
 def quaternion_basis(q) -> np.ndarray:
     """(4, 4): columns δq of small inertial rotations about X_N, Y_N, Z_N (½ (0, e_i) ⊗ q) and the norm, q."""
     q = np.asarray(q, float)
-    cols = [0.5 * _qmul(np.r_[0.0, e], q) for e in np.eye(3)]
+    cols = [0.5 * quaternion_product(np.r_[0.0, e], q) for e in np.eye(3)]
     return np.column_stack([*cols, q])
 
 
@@ -292,8 +292,8 @@ def averaged_model(model: FreeFlightModel, right: Kinematics, left: Kinematics, 
         Bd = np.zeros((model.nx, 8))
         for i in range(2):
             e = np.r_[0.0, np.eye(3)[i]]
-            B[3:7, i] = 0.5 * _qmul(e, q)
-            Bd[3:7, i] = 0.5 * _qmul(e, qd)
+            B[3:7, i] = 0.5 * quaternion_product(e, q)
+            Bd[3:7, i] = 0.5 * quaternion_product(e, qd)
         for j, k in enumerate(idx_v):
             B[k, 2 + j] = 1.0
         As.append(np.linalg.pinv(B) @ (J @ B - Bd))
