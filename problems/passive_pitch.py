@@ -1,11 +1,14 @@
 """Hover at minimum RMS power with a passive pitch hinge, compared with active pitch (Table 5.2 problem).
 
-    python problems/passive_pitch.py [--intervals 40] [--degree 3] [--out results/passive_pitch] [--json] [--no-figures]
+    python problems/passive_pitch.py [--intervals 40] [--degree 3] [--stability-margin 0.05 | --no-stability-constraint]
+                                     [--out results/passive_pitch] [--json] [--no-figures]
 
 Same insect (Table 5.1 hawkmoth), same objective (P_RMS of the drive, lift = weight), one table: active
 pitch (flapopt's hover optimum, the seed's Table 5.2 problem) vs passive pitch, rigid vs elastic wing,
 for the Table 5.1 pitch axis (mid-chord, x_s = 0) and for a pitch axis on the root leading edge
-(x_s = b, as the Ch. 4 wing). The headline (top-level JSON keys) is the passive, leading-edge, elastic
+(x_s = b, as the Ch. 4 wing). The passive rows are optimised subject to Floquet stability (every multiplier
+|μ| ≤ 1 − margin, a constraint of the NLP); ``--no-stability-constraint`` gives the unconstrained optima
+(the numbers before 2026-12-20). The headline (top-level JSON keys) is the passive, leading-edge, elastic
 optimum; ``comparison`` holds every row. Writes results/passive_pitch/: summary.json, figures.
 
 For batches (flapopt batch) the module exposes ``build_problem(**settings)``.
@@ -15,6 +18,8 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
+import signal
 import sys
 
 import numpy as np
@@ -43,9 +48,16 @@ from flapopt.design.passive_pitch import (
     summarise,
 )
 from flapopt.model.hinge import ArticulatedWingModel
+from flapopt.ocp.parallel import default_workers
+from flapopt.progress import progress
 
 SEED_TABLE_5_2 = {"configuration": "seed Table 5.2 (active pitch, mid-chord, elastic)", "roll_amplitude_deg": 59.5,
                   "pitch_amplitude_deg": 68.7, "pitch_phase_rad": 1.58, "natural_frequency_hz": 84.6}
+STABLE_MID_CHORD_START = {"roll_amplitude": math.radians(62.5), "pitch_amplitude": math.radians(71.0),
+                          "pitch_phase": 2.1, "natural_frequency": 2 * math.pi * 300.0, "hinge_damping": 0.0}
+"""Start of the mid-chord passive rows with the stability constraint (rad, rad/s, N·m·s/rad; the hinge
+stiffness at its lower bound): near the rigid wing's stable optimum. From the unconstrained rows' start
+the elastic wing does not converge within 300 iterations; the rigid wing reaches the same optimum from both."""
 ROW_KEYS = ("success", "power_rms_W", "lift_to_weight", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
             "natural_frequency_hz", "hinge_stiffness_Nm_per_rad", "roll_torque_rms_Nm", "floquet_max_abs",
             "active_bounds", "reasons")
@@ -55,11 +67,25 @@ def parse_args(argv=None):
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals (2..2000)")
     p.add_argument("--degree", type=int, default=3, help="Radau collocation degree (1..9)")
+    p.add_argument("--stability-margin", type=float, default=PassivePitchSpec.stability_margin,
+                   help="passive rows: every Floquet multiplier |mu| <= 1 - margin, a constraint of the NLP "
+                   "(0 <= margin < 1)")
+    p.add_argument("--no-stability-constraint", action="store_true",
+                   help="passive rows without the stability constraint (unstable optima are then reported as failures)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes for the independent rows (default: the machine's cores, env FLAPOPT_WORKERS; "
+                   "1: one after the other)")
     p.add_argument("--out", default="results/passive_pitch", help="output directory")
     figures_flag(p, "skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
     check_intervals(p, a.intervals, a.degree)
+    if not (math.isfinite(a.stability_margin) and 0.0 <= a.stability_margin < 1.0):
+        p.error(f"--stability-margin must lie in [0, 1), got {a.stability_margin!r}")
+    a.margin = None if a.no_stability_constraint else a.stability_margin
+    if a.workers is not None and a.workers < 1:
+        p.error(f"--workers must be >= 1, got {a.workers}")
+    a.workers = default_workers() if a.workers is None else a.workers
     return a
 
 
@@ -80,44 +106,114 @@ def active_row(axis: str, elastic: bool, intervals: int, degree: int) -> tuple[d
         dq = np.atleast_2d(sol.sample("dq", t)[1]).reshape(200, n) if n else np.zeros((200, 0))
         w = wing.modes.natural_frequency if n else np.zeros(0)
         z = wing.modes.damping_ratio if n else np.zeros(0)
-        tau = [am.evaluate(theta=ev["angles"][i], dtheta=ev["rates"][i], ddtheta=ev["accels"][i], q=q[i], dq=dq[i],
-                           omega_n=w, zeta=z)["torque_required"] for i in range(200)]
-        tau = np.array(tau)
+        res = am.function.map(200)(theta=ev["angles"].T, dtheta=ev["rates"].T, ddtheta=ev["accels"].T, q=q.T, dq=dq.T,
+                                   omega_n=w, zeta=z)  # the other inputs (joint elements) zero
+        tau = np.asarray(res["torque_required"], float).T  # (200, 3)
         s["roll_torque_rms_Nm"] = float(np.sqrt(np.mean(tau[:, 0] ** 2)))
         s["pitch_torque_rms_Nm"] = float(np.sqrt(np.mean(tau[:, 1] ** 2)))
     s["configuration"] = f"active pitch, {axis.replace('_', '-')} axis, {'elastic' if elastic else 'rigid'}"
     return s, hp, sol
 
 
-def passive_row(axis: str, elastic: bool, intervals: int, degree: int) -> tuple[dict, object, object]:
-    pp = PassivePitchProblem(hawkmoth_with_axis(axis), PassivePitchSpec(elastic=elastic), intervals=intervals,
-                             degree=degree, ipopt_options={"ipopt.max_iter": 300})
-    sol = pp.solve(pp.start(roll_amplitude=math.radians(50 if axis == "leading_edge" else 60),
-                            pitch_amplitude=math.radians(65), pitch_phase=1.6, natural_frequency=2 * math.pi * 84.6))
+def passive_row(axis: str, elastic: bool, intervals: int, degree: int,
+                margin: float | None = PassivePitchSpec.stability_margin) -> tuple[dict, object, object]:
+    spec = PassivePitchSpec(elastic=elastic, stability_margin=margin)
+    pp = PassivePitchProblem(hawkmoth_with_axis(axis), spec, intervals=intervals, degree=degree,
+                             ipopt_options={"ipopt.max_iter": 300})
+    if margin is not None and axis == "mid_chord":  # near the stable orbit (see STABLE_MID_CHORD_START)
+        start = {**STABLE_MID_CHORD_START, "hinge_stiffness": spec.hinge_stiffness_bounds[0]}
+    else:
+        start = {"roll_amplitude": math.radians(50 if axis == "leading_edge" else 60),
+                 "pitch_amplitude": math.radians(65), "pitch_phase": 1.6, "natural_frequency": 2 * math.pi * 84.6}
+    sol = pp.solve(pp.start(**start))
     s = summarise(pp, sol)
     s["configuration"] = f"passive pitch, {axis.replace('_', '-')} axis, {'elastic' if elastic else 'rigid'}"
     return s, pp, sol
 
 
+ROWS = tuple((kind, axis, elastic) for axis in AXES for elastic in (True, False) for kind in ("active", "passive"))
+"""The comparison's rows (kind, axis, elastic), in table order."""
+HEADLINE = (("active", "leading_edge", True), ("passive", "leading_edge", True))
+"""Rows solved in this process: plotted, and the passive one is the headline whose solution is saved."""
+_JOB: dict = {}
+
+
+def solve_row(key, intervals: int, degree: int, margin) -> tuple[dict, object, object]:
+    """(summary, problem, solution) of one row ``key`` = (kind, axis, elastic)."""
+    kind, axis, elastic = key
+    if kind == "active":
+        return active_row(axis, elastic, intervals, degree)
+    return passive_row(axis, elastic, intervals, degree, margin)
+
+
+def _row_summary(key) -> dict:
+    return solve_row(key, *_JOB["settings"])[0]
+
+
+def _ignore_sigint() -> None:  # Ctrl-C is the parent's: it terminates the pool
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def solve_rows(intervals: int, degree: int, margin, workers: int, then=None) -> dict:
+    """key -> (summary, problem, solution) for every row of :data:`ROWS`.
+
+    The rows are independent solves from fixed starts: all but :data:`HEADLINE` run in ``workers``
+    forked processes while this process solves the headline rows, so the optima are those of a
+    sequential run (problem and solution are None for the rows of a worker). ``then(done)`` is
+    called once the headline rows are solved, while the workers still run (the figures)."""
+    settings = (intervals, degree, margin)
+    rest = [k for k in ROWS if k not in HEADLINE]
+    done: dict = {}
+    bar = lambda: progress(total=len(ROWS), desc="passive pitch rows", unit="row")  # noqa: E731
+    if workers <= 1 or "fork" not in mp.get_all_start_methods():
+        with bar() as b:
+            for key in ROWS:
+                done[key] = solve_row(key, *settings)
+                b.update(1)
+        if then is not None:
+            then(done)
+        return done
+    _JOB["settings"] = settings
+    try:  # the workers are forked before the bar exists (no tqdm thread or lock is copied)
+        with mp.get_context("fork").Pool(min(workers, len(rest)), initializer=_ignore_sigint) as pool:
+            pending = pool.map_async(_row_summary, rest, chunksize=1)
+            with bar() as b:
+                for key in HEADLINE:
+                    done[key] = solve_row(key, *settings)
+                    b.update(1)
+                if then is not None:
+                    then(done)
+                for key, s in zip(rest, pending.get(), strict=True):
+                    done[key] = (s, None, None)
+                    b.update(1)
+    finally:
+        _JOB.clear()
+    return done
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     out = output_directory(args.out)
-    rows, keep = [SEED_TABLE_5_2], {}
-    for axis in AXES:
-        for elastic in (True, False):
-            for kind, fn in (("active", active_row), ("passive", passive_row)):
-                s, prob, sol = fn(axis, elastic, args.intervals, args.degree)
-                rows.append({"configuration": s["configuration"], **{k: s.get(k) for k in ROW_KEYS}})
-                keep[(kind, axis, elastic)] = (s, prob, sol)
+    figures: list = []
+
+    def draw(done):  # only the headline rows are drawn: while the other rows are still solved
+        if not args.no_figures:
+            figures.append(plot(out, done))
+
+    done = solve_rows(args.intervals, args.degree, args.margin, args.workers, then=draw)
+    keep = {key: done[key] for key in ROWS}
+    rows = [SEED_TABLE_5_2] + [{"configuration": s["configuration"], **{k: s.get(k) for k in ROW_KEYS}}
+                               for s, _, _ in keep.values()]
     head, pp, sol = keep[("passive", "leading_edge", True)]
     summary = dict(head)
     summary["comparison"] = rows
     summary["intervals"], summary["degree"] = args.intervals, args.degree
+    summary["stability_margin"] = args.margin  # None: the passive rows without the Floquet constraint
     summary["units"] = {"power_rms_W": "W (one wing)", "hinge_stiffness_Nm_per_rad": "N·m/rad",
                         "hinge_damping_Nms_per_rad": "N·m·s/rad", "rest_angle_deg": "deg", "pitch_phase_rad":
                         "rad, β ≈ β₀ sin(ωt + φ_β) with roll α₀ sin ωt", "roll_torque_rms_Nm": "N·m"}
     if not args.no_figures:
-        summary["figures"] = [plot(out, keep)]
+        summary["figures"] = figures
     with_provenance(summary)  # versions, commit, command line, times
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))  # whole or not at all
     write_text(out / "solution.json", sol.to_json())
@@ -139,7 +235,7 @@ def plot(out, keep) -> str:
 
     fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
     for (kind, axis, elastic), (_, prob, sol) in keep.items():
-        if axis != "leading_edge" or not elastic or not sol.converged:
+        if axis != "leading_edge" or not elastic or sol is None or not sol.converged:
             continue
         t = np.linspace(0, sol.T, 300, endpoint=False) + float(sol.value(prob.ocp.at_t0(prob.ocp.t)))
         if kind == "passive":

@@ -65,7 +65,7 @@ def test_a_lossy_gear_needs_the_power_direction():
 
 @pytest.fixture(scope="module")
 def le_passive():
-    pp = PassivePitchProblem(_le_moth(), PassivePitchSpec(), ipopt_options={"ipopt.max_iter": 300})
+    pp = PassivePitchProblem(_le_moth(), PassivePitchSpec(stability_margin=None), ipopt_options={"ipopt.max_iter": 300})
     sol = pp.solve(pp.start(roll_amplitude=math.radians(50), pitch_amplitude=math.radians(65), pitch_phase=1.6,
                             natural_frequency=2 * math.pi * 84.6))
     assert sol.success
@@ -182,8 +182,8 @@ def test_the_centripetal_term_is_an_option_of_the_passive_pitch_problem():
     assert PassivePitchSpec().centripetal_added_mass is False
     out = {}
     for cent in (False, True):
-        pp = PassivePitchProblem(moth, PassivePitchSpec(elastic=False, centripetal_added_mass=cent),
-                                 ipopt_options={"ipopt.max_iter": 300})
+        spec = PassivePitchSpec(elastic=False, centripetal_added_mass=cent, stability_margin=None)
+        pp = PassivePitchProblem(moth, spec, ipopt_options={"ipopt.max_iter": 300})
         sol = pp.solve(pp.start(roll_amplitude=math.radians(50), pitch_amplitude=math.radians(65), pitch_phase=1.6))
         assert sol.success, sol.reasons
         out[cent] = summarise(pp, sol)

@@ -202,7 +202,10 @@ def test_passive_pitch_optimum_is_a_stable_hover_that_stays_on_its_orbit(passive
 
 
 def test_hinge_stops_are_reported_when_active(passive_le):
-    pp, sol = passive_le
+    _, sol = passive_le
+    # without the Floquet constraint (inactive at this optimum, |μ| = 0.11; with it the solve is ~20× dearer)
+    pp = PassivePitchProblem(_leading_edge_moth(), PassivePitchSpec(stability_margin=None),
+                             ipopt_options={"ipopt.max_iter": 300})
     stop = math.radians(50.0)
     res = pp.solve(sol, bounds={"pitch": (-stop, stop)})
     assert res.converged
@@ -215,8 +218,10 @@ def test_hinge_stops_are_reported_when_active(passive_le):
 
 def test_mid_chord_axis_passive_optimum_is_unstable_and_no_success():
     """Table 5.1's axis (x_s = 0) lies ahead of the centre of pressure: the flow pitches the wing
-    broadside, and the optimiser's orbit is Floquet-unstable — the re-simulation leaves it."""
-    pp = PassivePitchProblem(spec=PassivePitchSpec(elastic=False), ipopt_options={"ipopt.max_iter": 300})
+    broadside, and the optimiser's orbit, unless told to be stable, is Floquet-unstable — the
+    re-simulation leaves it (the constrained optimum: tests/test_floquet_constraint.py)."""
+    pp = PassivePitchProblem(spec=PassivePitchSpec(elastic=False, stability_margin=None),
+                             ipopt_options={"ipopt.max_iter": 300})
     sol = pp.solve(pp.start(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(65), pitch_phase=1.6))
     assert sol.converged and not sol.stable and not sol.success
     assert sol.floquet_max_abs > 1.5
@@ -231,7 +236,9 @@ def test_a_stiff_hinge_with_a_moving_rest_angle_is_the_prescribed_pitch_problem(
     h = hp.solve(hp.start(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(68), pitch_phase=1.6,
                           natural_frequency=2 * math.pi * 84.6))
     p_hover = hp.power_rms_nlp(h)
-    pp = PassivePitchProblem(spec=PassivePitchSpec(rest="harmonic"), ipopt_options={"ipopt.max_iter": 300})
+    # a stiff hinge is stable (|μ| ≪ 1): the Floquet constraint would be inactive, and is left out
+    pp = PassivePitchProblem(spec=PassivePitchSpec(rest="harmonic", stability_margin=None),
+                             ipopt_options={"ipopt.max_iter": 300})
     inertia = 1.85e-9  # kg·m²: I_yy + added pitch inertia of the Table 5.1 wing
     errors = []
     P = h.variables
@@ -254,7 +261,9 @@ def test_a_stiff_hinge_with_a_moving_rest_angle_is_the_prescribed_pitch_problem(
                                       ({"pitch_bound": 0.0}, "pitch_bound"),
                                       ({"hinge_stiffness_bounds": (0.0, 1.0)}, "lo > 0"),
                                       ({"hinge_damping_bounds": (1.0, 0.5)}, "hinge_damping_bounds"),
-                                      ({"drift_tol": -1.0}, "drift_tol")])
+                                      ({"drift_tol": -1.0}, "drift_tol"),
+                                      ({"stability_margin": 1.0}, "stability_margin"),
+                                      ({"stability_margin": -0.1}, "stability_margin")])
 def test_bad_specs_are_refused_naming_the_setting(kw, match):
     with pytest.raises(InputError, match=match):
         PassivePitchSpec(**kw)
@@ -277,14 +286,20 @@ def test_passive_pitch_script_json_and_bad_option(tmp_path):
     import sys
 
     script = pathlib.Path(__file__).resolve().parents[1] / "problems" / "passive_pitch.py"
-    p = subprocess.run([sys.executable, str(script), "--json", "--no-plots", "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=600)
+    # without the Floquet constraint (the fast rows; the constrained optimum: tests/test_floquet_constraint.py)
+    p = subprocess.run([sys.executable, str(script), "--json", "--no-plots", "--no-stability-constraint", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     for k in ("status", "success", "power_rms_W", "lift_to_weight", "floquet_max_abs", "active_bounds",
               "hinge_stiffness_Nm_per_rad", "hinge_damping_Nms_per_rad", "rest_angle_deg", "pitch_amplitude_deg",
               "pitch_phase_rad", "roll_torque_rms_Nm", "comparison"):
         assert k in out, k
-    assert out["success"] and len(out["comparison"]) == 9
+    assert out["success"] and len(out["comparison"]) == 9 and out["stability_margin"] is None
+    mid = [r for r in out["comparison"] if r["configuration"].startswith("passive pitch, mid-chord")]
+    assert len(mid) == 2 and all(not r["success"] and r["floquet_max_abs"] > 1 for r in mid)
+    bad = subprocess.run([sys.executable, str(script), "--stability-margin", "1.5"], capture_output=True, text=True,
+                         timeout=120)
+    assert bad.returncode == 2 and "--stability-margin" in bad.stderr and "Traceback" not in bad.stderr
     bad = subprocess.run([sys.executable, str(script), "--intervals", "1"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--intervals" in bad.stderr and "Traceback" not in bad.stderr

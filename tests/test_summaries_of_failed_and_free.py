@@ -19,7 +19,8 @@ B = 11.62e-3  # m: the Ch. 4 pitch axis on the root leading edge (x_s = b)
 def test_a_failed_passive_pitch_solve_is_summarised():
     moth = hawkmoth_ch5()
     moth = dataclasses.replace(moth, wing=wing_with_axis_offset(moth.wing, B))
-    pp = PassivePitchProblem(moth, PassivePitchSpec(elastic=False), ipopt_options={"ipopt.max_iter": 5})
+    pp = PassivePitchProblem(moth, PassivePitchSpec(elastic=False, stability_margin=None),
+                             ipopt_options={"ipopt.max_iter": 5})
     w0 = pp.start(roll_amplitude=-math.radians(50), pitch_amplitude=math.radians(65), pitch_phase=1.6)
     sol = pp.solve(w0, fix={"hinge_stiffness": 1e-2}, recheck=False)
     assert not sol.converged

@@ -16,9 +16,12 @@ moments, while roll (and optionally stroke deviation) are prescribed harmonics. 
 pitch drive whose power counts in P_drive. With a stiff hinge it is the prescribed-pitch problem of
 :mod:`flapopt.design.hover` (the limit the tests check).
 
-A success is: converged, Floquet-stable (the pitch and modal states), and ``recheck`` — the periodic
-orbit found again by CVODES shooting (its own integrator) with the same lift and power to
-``spec.recheck_rtol``, and a 30-wingbeat re-simulation from the collocated state that stays on the orbit.
+By default Floquet stability is a constraint of the NLP (``PassivePitchSpec.stability_margin``: every
+multiplier |μ| ≤ 1 − margin, :meth:`flapopt.ocp.OCP.constrain_floquet`), so the optimiser looks for stable
+orbits instead of walking onto unstable ones. A success is: converged, Floquet-stable (the pitch and
+modal states), and ``recheck`` — the periodic orbit found again by CVODES shooting (its own integrator)
+with the same lift and power to ``spec.recheck_rtol``, and a 30-wingbeat re-simulation from the
+collocated state that stays on the orbit.
 """
 
 from __future__ import annotations
@@ -77,6 +80,11 @@ class PassivePitchSpec:
     centripetal_added_mass : bool
         Add the centripetal x_m Ω_xΩ_z to the added mass's mid-chord acceleration (zero on the mid-chord
         axis); False (default): the seed's Eq. 4.15 form (docs/conventions.md, "Centripetal added mass").
+    stability_margin : float or None
+        Floquet stability inside the NLP (:meth:`flapopt.ocp.OCP.constrain_floquet`): every multiplier of
+        the pitch and modal states |μ| ≤ 1 − stability_margin (default 0.05). None: no constraint (the
+        optimiser may end on an unstable orbit, which then fails the stability verdict; the numbers
+        before 2026-12-20).
     recheck_rtol : float
         Time domain vs NLP: relative tolerance on lift and P_RMS.
     drift_tol : float
@@ -97,6 +105,7 @@ class PassivePitchSpec:
     natural_frequency_bounds_hz: tuple[float, float] = DESIGN_BOUNDS["natural_frequency_hz"].bounds
     added_mass: bool = True
     centripetal_added_mass: bool = False
+    stability_margin: float | None = 0.05
     recheck_rtol: float = 1e-3
     drift_tol: float = 1e-3
 
@@ -114,6 +123,9 @@ class PassivePitchSpec:
         if self.hinge_stiffness_bounds[0] <= 0:
             raise InputError("hinge_stiffness_bounds must have lo > 0 N·m/rad (a hinge without a spring has no "
                              "periodic orbit to stabilise)")
+        m = self.stability_margin
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int | float) or not 0 <= m < 1):
+            raise InputError(f"stability_margin must be None or a number in [0, 1), got {m!r}")
         for name in ("recheck_rtol", "drift_tol"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -247,7 +259,10 @@ class ArticulatedHover(HoverSkeleton):
         _, tau = sol.sample("roll_torque", t)
         out["roll_torque_rms_Nm"] = float(np.sqrt(np.mean(tau**2)))
         out["roll_torque_max_Nm"] = float(np.max(np.abs(tau)))
-        out["active_bounds"] = [f"{a['name']} ({a['side']})" for a in sol.active_bounds]
+        out["active_bounds"] = active_bounds(sol)
+        fr = self.nlp.floquet_rows
+        if fr is not None:
+            out["stability_margin"] = float(fr.spec.margin)
         return out
 
     def ode(self, sol: Solution) -> tuple[ca.Function, ca.Function, list[str], np.ndarray]:
@@ -342,6 +357,14 @@ class PassivePitchProblem(ArticulatedHover):
                                          angles=("roll", "deviation") if spec.deviation else ("roll",))
         super().__init__(insect, spec, **kw)
 
+    def _declare(self) -> OCP:
+        """The skeleton's declaration, then the Floquet constraint (``spec.stability_margin``): prescribed
+        roll makes the problem forced, so no multiplier is neutral and every state is constrained."""
+        ocp = super()._declare()
+        if self.spec.stability_margin is not None:
+            ocp.constrain_floquet(margin=float(self.spec.stability_margin))
+        return ocp
+
     def _angles(self, ocp: OCP, f):
         s = self.spec
         ang, rate, acc = self.family.declare(ocp, f)
@@ -414,6 +437,19 @@ class PassivePitchProblem(ArticulatedHover):
 
 
 OUT_INDEX = {name: i for i, name in enumerate(OUTPUTS)}
+FLOQUET_ACTIVE_TOL = 1e-6
+"""|μ| within this of 1 − margin: the Floquet constraint is reported active (``floquet (upper)``)."""
+
+
+def active_bounds(sol: Solution) -> list[str]:
+    """The active bounds of a solution as ``"name (side)"``, the Floquet constraint's included
+    (``"floquet (upper)"``: max |μ| on 1 − margin, :meth:`flapopt.ocp.OCP.constrain_floquet`)."""
+    out = [f"{a['name']} ({a['side']})" for a in sol.active_bounds]
+    fr = sol.nlp.floquet_rows if sol.nlp is not None else None
+    if fr is not None and sol.floquet_multipliers.size and \
+            sol.floquet_max_abs >= fr.spec.radius - FLOQUET_ACTIVE_TOL:
+        out.append("floquet (upper)")
+    return out
 
 
 def summarise(problem: ArticulatedHover, sol: Solution) -> dict:
@@ -421,7 +457,7 @@ def summarise(problem: ArticulatedHover, sol: Solution) -> dict:
     out = {"status": sol.status, "success": sol.success, "stable": sol.stable, "reasons": sol.reasons,
            "objective": sol.objective, "warnings": list(sol.warnings)}
     out.update({k: v for k, v in sol.summary.items()})
-    out["active_bounds"] = [f"{a['name']} ({a['side']})" for a in sol.active_bounds]
+    out["active_bounds"] = active_bounds(sol)
     P = sol.variables
     units = {"roll_amplitude": ("roll_amplitude_deg", 1 / DEG),
              "deviation_amplitude": ("deviation_amplitude_deg", 1 / DEG),

@@ -158,6 +158,7 @@ class OCP:
         self._T: ca.SX | None = None
         self._periodic = False
         self._stability_states: list[str] | None = None
+        self.floquet_constraint = None  # constrain_floquet(): a flapopt.ocp.floquet.FloquetConstraint
         # boundary placeholders: one symbol per state/control at t0 and tf, created on demand
         self._t0, self._tf = ca.SX.sym("t0"), ca.SX.sym("tf")
         self.free_time_name: str | None = None  # the variable that is the horizon (free_time())
@@ -450,6 +451,23 @@ class OCP:
             for nm in stability_states:
                 self._get(nm, "state")
             self._stability_states = list(stability_states)
+
+    def constrain_floquet(self, *, margin: float = 0.0, states: Sequence[str] | None = None) -> None:
+        """Floquet stability as a constraint of the NLP: every multiplier |μ| ≤ 1 − ``margin``.
+
+        The multipliers are those of the collocated monodromy of the period (as ``Solution.floquet_multipliers``),
+        bounded through exact (Liénard–Chipart) conditions with exact derivatives
+        (:mod:`flapopt.ocp.floquet`). ``states``: the states whose block of the monodromy is
+        constrained (default: those of :meth:`periodic`'s ``stability_states``, else all). Needs a
+        periodic problem; Ipopt only (fatrop refuses it: the rows couple every interval).
+        """
+        from flapopt.ocp.floquet import FloquetConstraint
+
+        if states is not None:
+            for nm in states:
+                self._get(nm, "state")
+            states = tuple(states)
+        self.floquet_constraint = FloquetConstraint(margin, states)
 
     # ------------------------------------------------------------------------------------
     # queries

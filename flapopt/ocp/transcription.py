@@ -197,6 +197,11 @@ class Collocation:
                 self.kernels = Kernels(self.layout, pieces, "interpreted")
         self.mode = "expanded" if self.kernels is None else self.kernels.mode
         self.assembled = assemble(self.layout, self.scheme, pieces, self.kernels)
+        self.floquet_rows = None  # OCP.constrain_floquet(): rows appended after the layout's (flapopt.ocp.floquet)
+        if ocp.floquet_constraint is not None:
+            from flapopt.ocp.floquet import add_floquet_rows
+
+            self.assembled, self.floquet_rows = add_floquet_rows(self, pieces, self.assembled)
         self._solvers = {(False, None): self._make_solver(warm=False)}
         self._continuing = False  # inside a horizon continuation (no nested one)
         self._samplers: dict = {}  # (key, M) -> (expression, mapped Function): see sampler()
@@ -477,6 +482,9 @@ class Collocation:
         else:
             w0 = self._guess_vector(guess, parameters)
         w0 = self._feasible_start(w0, lbw, ubw, c)
+        if solver == "fatrop" and self.floquet_rows is not None:
+            raise InputError("solver='fatrop' cannot take the Floquet constraint (its rows couple every interval); "
+                             "use Ipopt")
         if solver == "fatrop":
             return self._solve_fatrop(w0, c, lbw, ubw, max_iter, parameters, bnd)
         sol = self._solve_ipopt(kind, w0, lam0, c, lbw, ubw, max_iter)
