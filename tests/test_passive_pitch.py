@@ -303,3 +303,23 @@ def test_passive_pitch_script_json_and_bad_option(tmp_path):
     assert bad.returncode == 2 and "--stability-margin" in bad.stderr and "Traceback" not in bad.stderr
     bad = subprocess.run([sys.executable, str(script), "--intervals", "1"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--intervals" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_the_fe_mode_centroid_moves_a_x_with_the_axis_by_the_fe_first_moment():
+    """a_x' = a_x + Δx ∫φ dm: with the FE mode's own ∫φ dm (wing_modes.first_moment) instead of the beam-mode
+    assumption a_y / (0.6554 R), the shift term scales by 0.6554 / centroid_FE; the FE centroid is that of the
+    wing's FE mode."""
+    from flapopt.design.passive_pitch import BEAM_MODE_CENTROID, fe_mode_centroid, hawkmoth_with_axis
+    from flapopt.fem.wing_modes import wing_modes
+    from flapopt.model.presets import hawkmoth_ch5, preset_definition
+
+    base = hawkmoth_ch5().wing.modes.a[0]
+    beam = hawkmoth_with_axis("leading_edge").wing.modes.a[0]
+    fe = hawkmoth_with_axis("leading_edge", mode_centroid="fe").wing.modes.a[0]
+    c_fe = fe_mode_centroid()
+    m = wing_modes(preset_definition("hawkmoth-ch5"), n_modes=1)
+    assert c_fe == pytest.approx(m.a[0, 1] / (m.first_moment[0] * m.definition.planform.span), rel=1e-12)
+    assert fe[1] == beam[1] == base[1]
+    assert (fe[0] - base[0]) / (beam[0] - base[0]) == pytest.approx(BEAM_MODE_CENTROID / c_fe, rel=1e-12)
+    with pytest.raises(InputError, match="mode_centroid"):
+        hawkmoth_with_axis("leading_edge", mode_centroid="guess")

@@ -52,7 +52,6 @@ from flapopt.model.presets import Insect, hawkmoth_ch5
 from flapopt.model.wing import MassProperties, ModalData, SemiEllipse, Wing
 from flapopt.ocp import OCP, Solution
 
-K_REF, C_REF = 1e-4, 1e-7  # N·m/rad, N·m·s/rad
 RESTS = ("constant", "harmonic")
 BEAM_MODE_CENTROID = 0.6553595655420735
 """∫ r φ c dr / ∫ φ c dr / R for the first clamped-free Euler-beam mode on the semi-elliptic chord:
@@ -132,13 +131,16 @@ class PassivePitchSpec:
                 raise InputError(f"{name} must be finite and > 0, got {v!r}")
 
 
-def wing_with_axis_offset(wing: Wing, offset_x: float) -> Wing:
+def wing_with_axis_offset(wing: Wing, offset_x: float, mode_centroid: float = BEAM_MODE_CENTROID) -> Wing:
     """The same semi-elliptic wing with its pitch axis moved: the ellipse's major axis at x = ``offset_x`` (m).
 
     Mass properties follow from the planform (Eq. 4.8). The modes keep ω_k, ζ_k and a_y; a_x = ∫ x φ dm
-    moves by offset · ∫ φ dm, with ∫ φ dm = a_y / (0.655 R) from a chordwise-rigid first bending mode
-    (clamped-free beam shape on the semi-elliptic chord) — an assumption, stated in docs/passive_pitch.md.
+    moves by offset · ∫ φ dm, with ∫ φ dm = a_y / (``mode_centroid`` · R): by default 0.6554, a chordwise-rigid
+    first bending mode (clamped-free beam shape on the semi-elliptic chord) — an assumption, stated in
+    docs/passive_pitch.md; :func:`fe_mode_centroid` gives the FE value of the wing's own mesh.
     """
+    if not (isinstance(mode_centroid, int | float) and math.isfinite(mode_centroid) and 0 < mode_centroid <= 1):
+        raise InputError(f"mode_centroid must be a number in (0, 1], got {mode_centroid!r}")
     pf = wing.planform
     if not isinstance(pf, SemiEllipse):
         raise InputError("wing_with_axis_offset needs a semi-elliptic planform")
@@ -150,7 +152,7 @@ def wing_with_axis_offset(wing: Wing, offset_x: float) -> Wing:
     if modes is not None:
         a = np.array(modes.a, float)
         shift = offset_x - pf.offset_x
-        a[:, 0] = a[:, 0] + shift * a[:, 1] / (BEAM_MODE_CENTROID * pf.span)
+        a[:, 0] = a[:, 0] + shift * a[:, 1] / (mode_centroid * pf.span)
         modes = ModalData(modes.natural_frequency, modes.damping_ratio, a, labels=modes.labels,
                           source=modes.source + f"; a_x moved with the pitch axis to x_s = {offset_x:g} m (assumed)")
     return Wing(new, mass, modes, wing.name + f"-axis{offset_x * 1e3:.2f}mm", wing.source)
@@ -160,11 +162,29 @@ AXES = {"mid_chord": 0.0, "leading_edge": 11.62e-3}
 """Pitch-axis positions x_s (m) of the comparison: Table 5.1's mid-chord line; the root leading edge (x_s = b)."""
 
 
-def hawkmoth_with_axis(axis: str = "leading_edge") -> Insect:
-    """The Table 5.1 hawkmoth with its pitch axis at one of :data:`AXES` (:func:`wing_with_axis_offset`)."""
+MODE_CENTROIDS = ("beam", "fe")
+"""Where the first mode's centroid a_y / (∫φ dm R) comes from: the beam-mode assumption, or the FE mode."""
+
+
+def fe_mode_centroid(mode: int = 0) -> float:
+    """a_y / (c R) of the Table 5.1 wing's FE mode (its own definition file and mesh,
+    :attr:`flapopt.fem.wing_modes.WingModes.mode_centroid`): 0.6537 for mode 1 against the beam's 0.6554."""
+    from flapopt.fem.wing_modes import wing_modes
+    from flapopt.model.presets import preset_definition
+
+    return float(wing_modes(preset_definition("hawkmoth-ch5"), n_modes=mode + 1).mode_centroid[mode])
+
+
+def hawkmoth_with_axis(axis: str = "leading_edge", mode_centroid: str = "beam") -> Insect:
+    """The Table 5.1 hawkmoth with its pitch axis at one of :data:`AXES` (:func:`wing_with_axis_offset`), the
+    mode's first moment from the beam assumption (default, the documented results) or the FE mode (``"fe"``)."""
     check_choice("axis", axis, AXES)
+    check_choice("mode_centroid", mode_centroid, MODE_CENTROIDS)
     moth = hawkmoth_ch5()
-    return moth if AXES[axis] == 0 else dataclasses.replace(moth, wing=wing_with_axis_offset(moth.wing, AXES[axis]))
+    if AXES[axis] == 0:
+        return moth
+    centroid = BEAM_MODE_CENTROID if mode_centroid == "beam" else fe_mode_centroid()
+    return dataclasses.replace(moth, wing=wing_with_axis_offset(moth.wing, AXES[axis], centroid))
 
 
 class ArticulatedHover(HoverSkeleton):
@@ -374,9 +394,10 @@ class PassivePitchProblem(ArticulatedHover):
 
     def _joints(self, ocp: OCP, th, dth, f):
         s = self.spec
-        k = ocp.variable("hinge_stiffness", unit="N·m/rad", bounds=s.hinge_stiffness_bounds, scale=K_REF,
-                         guess=K_REF)
-        c = ocp.variable("hinge_damping", unit="N·m·s/rad", bounds=s.hinge_damping_bounds, scale=C_REF)
+        k_ref, c_ref = self.scales.hinge_stiffness, self.scales.hinge_damping  # per flier (design.scales)
+        k = ocp.variable("hinge_stiffness", unit="N·m/rad", bounds=s.hinge_stiffness_bounds, scale=k_ref,
+                         guess=k_ref)
+        c = ocp.variable("hinge_damping", unit="N·m·s/rad", bounds=s.hinge_damping_bounds, scale=c_ref)
         if s.rest == "constant":
             r = ocp.variable("rest_angle", unit="rad", bounds=s.rest_angle_bounds)
             dr = 0.0
