@@ -11,6 +11,7 @@ nav:
       - Batch runs and Dask clusters: batch.md
       - Rotation-stage controller report: stage.md
       - Steering and minimum-time transitions: steering.md
+      - Free-body yaw turn: free_turn.md
       - Passive pitch and actuator coupling: passive_pitch.md
       - Free flight (body + two wings): free_flight.md
       - "Hover control: derivatives, stabiliser, closed loop": hover_control.md

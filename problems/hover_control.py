@@ -2,7 +2,7 @@
 
     python problems/hover_control.py [--preset hawkmoth-ch4] [--intervals 40] [--delay-beats 1] [--beats 50]
                                      [--heave] [--design sampled] [--measurement beat_average] [--json]
-                                     [--no-figures] [--out results/hover_control]
+                                     [--no-turn] [--no-figures] [--out results/hover_control]
 
 1. The free hover trim (flapopt.design.free_hover.FreeHoverProblem, started from the pinned-body optimum, as
    problems/free_flight.py).
@@ -15,13 +15,17 @@
    multipliers of the full model with each gain.
 5. 50-beat simulations of the full model (CVODES, both wings, body free) from a pitch-rate kick and a lateral
    gust, open vs closed loop.
-6. (reserved) the yaw turn.
+6. The yaw turn with the body free (flapopt.design.free_turn.yaw_turn_study): the largest yaw rate the
+   deviation-phase actuators reach under the torque limit, and the minimum time to the seed's 800 °/s
+   (§4.2.6) if reachable, against the pinned-body estimate of Ch. 4 (flapopt.design.phase_transition) on the
+   same kinematics and limit; ``--no-turn`` skips it (about 2 minutes).
 
 Writes summary.json, trajectories.csv and figures to --out; ``--json`` prints the summary (progress on stderr).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -42,6 +46,7 @@ from flapopt.cli._script import (
     write_text,
 )
 from flapopt.design.free_hover import FreeHoverProblem, FreeHoverSpec, summarise
+from flapopt.design.free_turn import yaw_turn_study
 from flapopt.design.hover import HoverProblem, HoverSpec
 from flapopt.errors import InputError
 from flapopt.model.presets import PRESETS, preset
@@ -64,6 +69,11 @@ def parse_args(argv=None):
     p.add_argument("--gust", type=float, default=0.02, help="lateral velocity kick / (2 pi f R)")
     p.add_argument("--out", default="results/hover_control", help="output directory")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (progress on stderr)")
+    p.add_argument("--no-turn", action="store_true", help="skip the yaw turn (step 6, about 2 minutes)")
+    p.add_argument("--turn-intervals-per-beat", type=int, default=20,
+                   help="collocation intervals per wingbeat of the yaw turn (4..200)")
+    p.add_argument("--turn-horizon-wingbeats", type=float, default=3.0,
+                   help="longest yaw turn considered, in wingbeats (0 < . <= 20)")
     figures_flag(p)
     a = p.parse_args(argv)
     check_intervals(p, a.intervals, a.degree)
@@ -71,6 +81,10 @@ def parse_args(argv=None):
         p.error(f"--delay-beats must be an integer in 0..10, got {a.delay_beats}")
     if not 1 <= a.beats <= 2000:
         p.error(f"--beats must be an integer in 1..2000, got {a.beats}")
+    if not 4 <= a.turn_intervals_per_beat <= 200:
+        p.error(f"--turn-intervals-per-beat must be an integer in 4..200, got {a.turn_intervals_per_beat}")
+    if not (math.isfinite(a.turn_horizon_wingbeats) and 0 < a.turn_horizon_wingbeats <= 20):
+        p.error(f"--turn-horizon-wingbeats must lie in (0, 20], got {a.turn_horizon_wingbeats}")
     for name in ("pitch_kick", "gust"):
         v = getattr(a, name)
         if not (math.isfinite(v) and 0 < v <= 0.2):
@@ -211,8 +225,13 @@ def main(argv=None) -> int:
             progress(f"{name} {loop}: {entry[loop]['verdict']} ({entry[loop]['beats_run']} beats)")
         summary["simulations"][name] = entry
 
-    # 6. the yaw turn (issue 22) goes here: a timed asymmetric deviation change from the trim (seed §4.2.6), with
-    #    this section's BeatMap / simulate and the asymmetric inputs; not built yet.
+    # 6. the yaw turn with the body free, against the pinned-body estimate of Ch. 4
+    if not args.no_turn:
+        progress("yaw turn (body free) ...")
+        # the turn is solved for rigid wings (the elastic turn is not built: docs/free_turn.md)
+        rigid = insect if insect.wing.modes is None else dataclasses.replace(insect, wing=insect.wing.rigid())
+        summary["turn"] = {"wing": "rigid", **yaw_turn_study(rigid, intervals_per_beat=args.turn_intervals_per_beat,
+                                                              horizon_wingbeats=args.turn_horizon_wingbeats)}
 
     written = [write_text(out / "trajectories.csv",
                           _csv({k: v for k, v in runs.items() if k.endswith("closed_loop")}, trim.period))]

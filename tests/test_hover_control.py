@@ -181,7 +181,7 @@ def test_closed_loop_damps_a_pitch_kick_that_the_open_loop_cannot(solved, beat):
 def test_script_prints_json_only(tmp_path):
     out = tmp_path / "hc"
     res = subprocess.run([sys.executable, str(ROOT / "problems" / "hover_control.py"), "--intervals", "12",
-                          "--beats", "2", "--no-figures", "--json", "--out", str(out)],
+                          "--beats", "2", "--no-figures", "--no-turn", "--json", "--out", str(out)],
                          capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     data = json.loads(res.stdout)
