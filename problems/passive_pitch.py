@@ -49,6 +49,7 @@ from flapopt.design.passive_pitch import (
 )
 from flapopt.model.hinge import ArticulatedWingModel
 from flapopt.ocp.parallel import default_workers
+from flapopt.plotting import legend_if_any
 from flapopt.progress import progress
 
 SEED_TABLE_5_2 = {"configuration": "seed Table 5.2 (active pitch, mid-chord, elastic)", "roll_amplitude_deg": 59.5,
@@ -249,13 +250,14 @@ def plot(out, keep) -> str:
             p, tau = -p, np.full_like(t, np.nan)
         ax[0].plot(t * 1e3, np.degrees(beta), label=f"{kind} pitch")
         ax[1].plot(t * 1e3, p, label=kind)
-        ax[2].plot(t * 1e3, tau * 1e3, label=kind)
+        if kind == "passive":  # the active problem prescribes the pitch: it has no roll-torque output here
+            ax[2].plot(t * 1e3, tau * 1e3, label=kind)
     ax[0].set_ylabel("β (deg)")
     ax[1].set_ylabel("drive power (W)")
     ax[2].set_ylabel("roll torque (mN·m)")
     ax[2].set_xlabel("t (ms)")
     for a in ax:
-        a.legend()
+        legend_if_any(a)
         a.grid(True, alpha=0.3)
     fig.suptitle("Leading-edge axis, elastic wing: active vs passive pitch")
     path = out / "passive_vs_active.png"

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from flapopt.analysis.free_flight_control import BODY_STATES
-from flapopt.plotting import pyplot
+from flapopt.plotting import legend_if_any, pyplot, reference_line
 
 CSV_STATES = ("x_N_m", "y_N_m", "z_N_m", "q0", "q1", "q2", "q3", "u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s",
               "r_rad_s")
@@ -63,17 +63,16 @@ def plot_multipliers(sets: dict, title: str = ""):
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 6))
     th = np.linspace(0, 2 * math.pi, 400)
-    ax.plot(np.cos(th), np.sin(th), "k-", lw=0.8)
+    ax.plot(np.cos(th), np.sin(th), "k-", lw=0.8, label="unit circle |μ| = 1")
     markers = ["x", "o", "s", "^", "d"]
     for k, (label, mus) in enumerate(sets.items()):
         mu = np.asarray(mus, float).reshape(-1, 2)
         ax.plot(mu[:, 0], mu[:, 1], markers[k % len(markers)], mfc="none", label=label)
     ax.set_aspect("equal")
-    ax.axhline(0, color="0.7", lw=0.5)
-    ax.axvline(0, color="0.7", lw=0.5)
+    reference_line(ax, 0.0, "real axis", axis="y", color="0.7", lw=0.5, ls="-")
     ax.set_xlabel("Re μ")
     ax.set_ylabel("Im μ")
-    ax.legend(fontsize=8)
+    legend_if_any(ax, fontsize=8)
     ax.set_title(title or "Floquet multipliers per wingbeat")
     fig.tight_layout()
     return fig
