@@ -377,14 +377,6 @@ class PassivePitchProblem(ArticulatedHover):
                                          angles=("roll", "deviation") if spec.deviation else ("roll",))
         super().__init__(insect, spec, **kw)
 
-    def _declare(self) -> OCP:
-        """The skeleton's declaration, then the Floquet constraint (``spec.stability_margin``): prescribed
-        roll makes the problem forced, so no multiplier is neutral and every state is constrained."""
-        ocp = super()._declare()
-        if self.spec.stability_margin is not None:
-            ocp.constrain_floquet(margin=float(self.spec.stability_margin))
-        return ocp
-
     def _angles(self, ocp: OCP, f):
         s = self.spec
         ang, rate, acc = self.family.declare(ocp, f)

@@ -318,7 +318,8 @@ class HoverSkeleton:
 
     **Declaration order** (:meth:`_declare`, the order of the NLP's variables and rows): flier
     (fixed parameters, horizon 1/f) → kinematics → wing → lift = weight (integral
-    ``vertical_impulse``) → limits → objective (:data:`OBJECTIVES`) → periodicity.
+    ``vertical_impulse``) → limits → objective (:data:`OBJECTIVES`) → periodicity → the Floquet constraint
+    when ``spec.stability_margin`` is set (:meth:`_declare_stability`).
 
     **Starts.** ``start()`` takes the kinematics as keywords named as the family's variables (rad;
     the harmonic ones for every family); a keyword left None takes the class's
@@ -376,7 +377,15 @@ class HoverSkeleton:
         self._declare_limits(ocp, loads)
         self._declare_objective(ocp, loads)
         ocp.periodic(stability_states=self.family.stability_states(self.n_modes) if self.family else None)
+        self._declare_stability(ocp)
         return ocp
+
+    def _declare_stability(self, ocp: OCP) -> None:
+        """The Floquet constraint |μ| ≤ 1 − margin (:meth:`flapopt.ocp.OCP.constrain_floquet`) when the spec
+        has a ``stability_margin`` that is not None (passive pitch by default; none for the others)."""
+        margin = getattr(self.spec, "stability_margin", None)
+        if margin is not None:
+            ocp.constrain_floquet(margin=float(margin))
 
     def _declare_flier(self, ocp: OCP) -> Flier:
         return declare_flier(ocp, self.insect)
