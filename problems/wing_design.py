@@ -1,6 +1,7 @@
 """Co-design of the wing structure and the hover kinematics: which buildable wing hovers on least power.
 
-    python problems/wing_design.py [--wing FILE] [--materials mylar+cfrp,...] [--levels 3] [--json] [--out DIR]
+    python problems/wing_design.py [--wing FILE] [--materials mylar+cfrp,...] [--levels 4] [--confirm 3] [--seed 0]
+                                   [--deflection-bound {rms,peak}] [--json] [--out DIR]
 
 For the wing and flier of a definition file (default: the seed's Table 5.1 hawkmoth,
 flapopt/data/wings/hawkmoth-ch5.toml) and every membrane/strut pair of the shipped materials table
@@ -8,14 +9,22 @@ flapopt/data/wings/hawkmoth-ch5.toml) and every membrane/strut pair of the shipp
 membrane thickness and strut diameter (design map of the FE, two modes), with lift = weight including
 the wings' own mass, the membrane and strut strain limits, a small-deflection bound and manufacturing
 minima (flapopt.design.wing_design). Every design is re-built from its own definition (fresh FE) and
-re-simulated in the time domain. The references are the rigid wing and the seed's abstract ω₁ knob
-(the wing's own FE modes, every modulus scaled), optimised with the same constraints.
+re-simulated in the time domain. The baselines are the rigid wing and the seed's abstract ω₁ knob
+(the wing's own FE modes, every modulus scaled), optimised with the same constraints; every design has
+three rigid references, each with its Λ = P_RMS,reference / P_RMS (flapopt.design.wing_design_search.references):
+the reference definition's rigid wing at its optimum, a rigid wing of the designed wing's mass at its own
+optimum (the fair comparison) and the same wing made rigid on the designed kinematics (the seed's Λ).
+
+The search per material stops once its best stable design has been reached by --confirm starts (seeded random
+designs in the box, at most --levels² × 4 starts) and reports how many starts found it and the best few designs.
 
 Writes results/wing_design/ (results/wing_design-<wing>[-<pairs>]/ for another --wing or a subset of
---materials): summary.json (the best design, the per-material ranking, the references,
-the trade curves), designed_wing.toml (the best wing as a definition file: `flapopt wing show` and
-`flapopt hover --wing` take it), one designed_<material>.toml per material, and the figures (P_RMS vs
-wing mass per material, the Pareto front of power vs strain margin, the designed wing's mode shapes).
+--materials, -peak for the peak deflection bound): summary.json (the best design, the per-material ranking,
+the references, the search statistics, the trade curves), designed_wing.toml (the best wing as a definition
+file: `flapopt wing show` and `flapopt hover --wing` take it), one designed_<material>.toml per material, and
+the figures (P_RMS vs
+wing mass per material, the Pareto front of power vs strain margin, the designed wing's mode shapes, the
+best power against the number of starts).
 
 For batches (flapopt batch) the module exposes ``build_problem(**settings)``.
 """
@@ -44,26 +53,44 @@ from flapopt.cli._script import (
     write_text,
 )
 from flapopt.design.declarations import batch_parameter_info, grid_rules
-from flapopt.design.wing_design import DEFLECTION_LIMIT, MODES_RANGE, DesignSpec, WingDesignProblem, fuselage_mass
+from flapopt.design.wing_design import (
+    DEFLECTION_LIMIT,
+    MODES_RANGE,
+    PEAK_DEFLECTION_LIMIT,
+    DesignSpec,
+    WingDesignProblem,
+    fuselage_mass,
+)
 from flapopt.design.wing_design_search import (
     START_KINEMATICS,
     frequencies_hz,
+    join_branches,
     mass_curve,
+    parallel_map,
     rank_materials,
+    references,
     search,
+    search_report,
     strain_front,
 )
 from flapopt.design.wing_structure import MATERIAL_PAIRS
 from flapopt.errors import InputError
 from flapopt.fem.wing_modes import check_mesh_size
 from flapopt.ocp import Solution, sweep
+from flapopt.ocp.parallel import default_workers
 
 KINEMATICS = START_KINEMATICS
 """Start kinematics of every search (flapopt.design.wing_design_search.START_KINEMATICS)."""
 
 
+DEFLECTION_BOUND = "rms"
+"""The script's default deflection bound (DesignSpec's): the RMS bound the documented results were computed with
+(docs/wings.md says why the default is not yet the peak bound)."""
+CONFIRM = 3
+"""Default --confirm: the best design must be reached by this many starts (hover global search's rule)."""
+
 _OPTIONS = {"deflection_limit": "--deflection-limit", "strain_limit_factor": "--strain-limit-factor",
-            "n_modes": "--modes"}
+            "n_modes": "--modes", "peak_deflection_limit": "--peak-deflection-limit-over-span"}
 """DesignSpec field -> the option that sets it (for the messages)."""
 
 
@@ -72,7 +99,13 @@ def parse_args(argv=None):
     p.add_argument("--wing", default=None, help="wing definition (TOML); default the Table 5.1 hawkmoth")
     p.add_argument("--materials", default=",".join(MATERIAL_PAIRS),
                    help=f"comma-separated material pairs among {', '.join(MATERIAL_PAIRS)} (default all)")
-    p.add_argument("--levels", type=int, default=4, help="design starts per variable (1..12); default 4")
+    p.add_argument("--levels", type=int, default=4,
+                   help="design starts per variable (1..12): at most levels^2 x 4 starts per material")
+    p.add_argument("--confirm", type=int, default=CONFIRM,
+                   help="stop a material's search once its best stable design has been reached by this many "
+                        "starts (same power to 1e-6, same design to 1e-4; seeded random designs); 0 runs the whole "
+                        "levels grid in grid order, as before")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random design starts (with --confirm)")
     p.add_argument("--intervals", type=int, default=40,
                    help=f"collocation intervals of the result (2..{MAX_INTERVALS})")
     p.add_argument("--search-intervals", type=int, default=20, help="collocation intervals of the search starts")
@@ -80,9 +113,16 @@ def parse_args(argv=None):
     p.add_argument("--modes", type=int, default=2, help="wing modes in the dynamics (1..6); default 2")
     p.add_argument("--mesh-size-mm", type=float, default=3.0, help="FE element size of map and re-check (mm)")
     p.add_argument("--strain-limit-factor", type=float, default=1.0, help="fraction of each strain limit (0, 1]")
+    p.add_argument("--deflection-bound", choices=("rms", "peak"), default=DEFLECTION_BOUND,
+                   help="rms: the mass-weighted RMS deflection <= --deflection-limit x span; peak: the peak "
+                        "deflection at every node <= --peak-deflection-limit-over-span x span (the small-deflection "
+                        "validity limit of the linear modal model)")
     p.add_argument("--deflection-limit", type=float, default=DEFLECTION_LIMIT,
-                   help=f"mass-weighted RMS deflection / span (default {DEFLECTION_LIMIT:g})")
-    p.add_argument("--workers", type=int, default=1, help="worker processes of the searches (1..64)")
+                   help="mass-weighted RMS deflection / span (with --deflection-bound rms)")
+    p.add_argument("--peak-deflection-limit-over-span", type=float, default=PEAK_DEFLECTION_LIMIT,
+                   help="peak deflection / span (with --deflection-bound peak)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the searches (1..64; default every core, FLAPOPT_WORKERS overrides)")
     p.add_argument("--out", default=None,
                    help="output directory (default: results/wing_design; results/wing_design-<wing name> for "
                         "another --wing, -<pairs> appended for a subset of --materials: no variant overwrites "
@@ -96,6 +136,10 @@ def parse_args(argv=None):
     check_intervals(p, a.search_intervals, a.degree, option="--search-intervals")
     if not 1 <= a.modes <= 6:
         p.error(f"--modes must be an integer in 1..6, got {a.modes}")
+    if a.confirm < 0:
+        p.error(f"--confirm must be an integer >= 0, got {a.confirm}")
+    if a.workers is None:
+        a.workers = min(64, default_workers())
     if not 1 <= a.workers <= 64:
         p.error(f"--workers must be an integer in 1..64, got {a.workers}")
     if not (math.isfinite(a.mesh_size_mm) and a.mesh_size_mm > 0):
@@ -113,8 +157,9 @@ def default_out(defn, args) -> str:
     material pairs for a subset of ``--materials`` (one folder per variant)."""
     own = args.wing is not None and defn.name != "hawkmoth-ch5"
     subset = sorted(args.pairs) != sorted(MATERIAL_PAIRS)
+    bound = args.deflection_bound if args.deflection_bound != DEFLECTION_BOUND else None
     return variant_folder("results/wing_design", wing=defn.name if own else None,
-                          materials="+".join(args.pairs) if subset else None)
+                          materials="+".join(args.pairs) if subset else None, deflection=bound)
 
 
 def _definition(path):
@@ -143,12 +188,20 @@ def _row(res) -> dict:
     return row
 
 
+def _parameters(args) -> dict:
+    return {"strain_limit_factor": args.strain_limit_factor, "deflection_limit": args.deflection_limit,
+            "peak_deflection_limit": args.peak_deflection_limit_over_span}
+
+
 def _reference(defn, design, spec, args):
     pb = WingDesignProblem(defn, design=design, spec=spec, intervals=args.intervals, degree=args.degree,
                            mesh_size=args.mesh_size_mm * 1e-3)
     return search(pb, levels=args.levels if design == "stiffness" else 1, kinematics=KINEMATICS,
-                  workers=args.workers, parameters={"strain_limit_factor": args.strain_limit_factor,
-                                                    "deflection_limit": args.deflection_limit})
+                  workers=args.workers, parameters=_parameters(args))
+
+
+REFERENCE_KEYS = ("name", "description", "power_rms_W", "compliance_ratio", "wing_mass_kg", "lift_to_weight",
+                  "power_rms_nlp_W", "intervals", "success")
 
 
 def main(argv=None) -> int:
@@ -156,7 +209,9 @@ def main(argv=None) -> int:
     defn = _definition(args.wing)
     try:
         spec = DesignSpec(n_modes=args.modes, strain_limit_factor=args.strain_limit_factor,
-                          deflection_limit=args.deflection_limit)
+                          deflection_limit=args.deflection_limit,
+                          peak_deflection_limit=args.peak_deflection_limit_over_span,
+                          deflection_bound=args.deflection_bound)
     except InputError as exc:  # the library names its field; say which option sets it
         option = next((o for k, o in _OPTIONS.items() if str(exc).startswith(k)), None)
         raise InputError(f"{option}: {exc}" if option else str(exc)) from None
@@ -169,35 +224,44 @@ def main(argv=None) -> int:
     out = output_directory(args.out if args.out is not None else default_out(defn, args))
     pending = {}  # path -> text: the definition files are written with the summary, at the end
 
-    # 1. the references: the rigid wing and the abstract ω₁ knob (own FE modes, every modulus scaled)
+    # 1. the baselines: the rigid wing and the abstract ω₁ knob (own FE modes, every modulus scaled)
     rigid = _reference(defn, "rigid", spec, args)
     abstract = _reference(defn, "stiffness", spec, args)
-    refs = {}
+    base = {}
     for name, r in (("rigid_optimum", rigid), ("abstract_optimum", abstract)):
-        refs[name] = None if r.summary is None else {k: r.summary[k] for k in (
+        base[name] = None if r.summary is None else {k: r.summary[k] for k in (
             "power_rms_W", "power_rms_rigid_W", "compliance_ratio", "natural_frequencies_hz", "frequency_ratio",
             "wing_mass_kg", "deflection_rms_m", "success", "status", "active_bounds", "lift_to_weight")}
-    p_rigid = refs["rigid_optimum"]["power_rms_W"] if refs["rigid_optimum"] else math.nan
-    p_abs = refs["abstract_optimum"]["power_rms_W"] if refs["abstract_optimum"] else math.nan
+    p_rigid = base["rigid_optimum"]["power_rms_W"] if base["rigid_optimum"] else math.nan
+    p_abs = base["abstract_optimum"]["power_rms_W"] if base["abstract_optimum"] else math.nan
 
-    # 2. every material pair: search, refine, re-check; ranked
+    # 2. every material pair: search (stopped when its best is confirmed), refine, re-check; ranked
     ranking = rank_materials(defn, args.pairs, problem_options={
         "spec": spec, "intervals": args.search_intervals, "degree": args.degree, "mesh_size": args.mesh_size_mm * 1e-3},
         levels=args.levels, kinematics=KINEMATICS, workers=args.workers, refine_intervals=args.intervals,
-        parameters={"strain_limit_factor": args.strain_limit_factor, "deflection_limit": args.deflection_limit})
-    rows = []
+        parameters=_parameters(args), confirm=args.confirm or None, seed=args.seed)
+    rows, searches = [], {}
     for res in ranking:
         row = _row(res)
+        searches[res.material] = search_report(res)
+        row["search"] = {k: v for k, v in searches[res.material].items()
+                         if k not in ("best_power_by_start", "power_by_start")}
         if res.summary is not None:
             row["saving_vs_rigid_optimum"] = 1.0 - res.summary["power_rms_W"] / p_rigid
             row["saving_survives_fraction"] = (p_rigid - res.summary["power_rms_W"]) / (p_rigid - p_abs)
+            # 3. the three rigid references of this design, each with its Λ
+            refs = references(res, rigid, kinematics=KINEMATICS, workers=args.workers)
+            row["references"] = {k: None if v is None else {f: v[f] for f in REFERENCE_KEYS} for k, v in refs.items()}
             path = out / f"designed_{res.material.replace('+', '_')}.toml"
             pending[path] = _definition_text(res.problem, res.best)
             row["definition_file"] = str(path)
         rows.append(row)
     best = next((r for r in ranking if r.success), None)
+    best_row = next((row for row in rows if best is not None and row["material"] == best.material), None)
+    search_stats = _search_summary(searches, best)
     if best is None:
-        summary = {"status": "no successful design", "ranking": rows, "references": refs}
+        summary = {"status": "no successful design", "ranking": rows, "baselines": base, "references": None,
+                   "search": search_stats}
         with_provenance(summary)
         _write_all(pending)
         write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
@@ -209,30 +273,49 @@ def main(argv=None) -> int:
         "definition_file": str(out / "designed_wing.toml"),
         "wing": defn.name,
         "reference_wing_mass_kg": defn.mass_properties().mass,
-        "references": refs,
+        "references": best_row["references"],
+        "baselines": base,
+        "search": search_stats,
         "saving_vs_rigid_optimum": 1.0 - best.summary["power_rms_W"] / p_rigid,
         "saving_vs_rigid_optimum_abstract": 1.0 - p_abs / p_rigid,
         "saving_survives_fraction": (p_rigid - best.summary["power_rms_W"]) / (p_rigid - p_abs),
         "ranking": rows,
         "intervals": args.intervals, "search_intervals": args.search_intervals, "degree": args.degree,
-        "levels": args.levels, "strain_limit_factor": args.strain_limit_factor,
-        "deflection_limit": args.deflection_limit,
+        "levels": args.levels, "confirm": args.confirm, "seed": args.seed,
+        "strain_limit_factor": args.strain_limit_factor, "deflection_limit": args.deflection_limit,
+        "peak_deflection_limit": args.peak_deflection_limit_over_span,
     })
 
     # 3. trade curves and figures
     if not args.no_figures:
         from flapopt.plotting.modes import mode_shape_figure
-        from flapopt.plotting.wing_design import plot_mass_curves, plot_strain_front
+        from flapopt.plotting.wing_design import plot_mass_curves, plot_search_convergence, plot_strain_front
 
-        front = strain_front(best.problem, best.best)
-        curves = {r.material: mass_curve(r.coarse_problem, r.coarse) for r in ranking if r.coarse is not None}
+        # the trade curves are independent continuations: every one (each direction of a mass curve) in parallel
+        items = {r.material: (r.coarse_problem, r.coarse) for r in ranking if r.coarse is not None}
+        tasks = [("up", m) for m in items] + [("down", m) for m in items] + [("strain", None), ("deflection", None)]
+
+        def trade(task):
+            kind, m = task
+            if kind == "strain":
+                return strain_front(best.problem, best.best)
+            if kind == "deflection":
+                return _deflection_sensitivity(best.problem, best.best)
+            return mass_curve(*items[m], branch=kind)
+
+        parts = dict(zip(tasks, parallel_map(trade, tasks, workers=args.workers), strict=True))
+        front = parts["strain", None]
+        curves = {m: join_branches(parts["up", m], parts["down", m]) for m in items}
         summary["strain_front"] = front
         summary["mass_curves"] = curves
-        summary["deflection_sensitivity"] = _deflection_sensitivity(best.problem, best.best)
+        summary["deflection_sensitivity"] = parts["deflection", None]
         rmodes = best.problem.source.fresh_modes(best.problem.design_of(best.best))
         figs = [plot_mass_curves(out, curves, references={"rigid optimum (reference wing)": p_rigid,
                                                           "abstract ω₁ optimum (reference wing)": p_abs}),
-                plot_strain_front(out, front, best.material)]
+                plot_strain_front(out, front, best.material),
+                plot_search_convergence(out, {m: r["best_power_by_start"] for m, r in searches.items()},
+                                        starts={m: r["power_by_start"] for m, r in searches.items()},
+                                        confirm=args.confirm or None)]
         ddef = best.problem.definition_at(best.best)
         fig = mode_shape_figure(rmodes, strut=ddef.strut_curve() if ddef.strut is not None else None,
                                 point_masses=ddef.point_masses, title=f"{ddef.name} (as built)")
@@ -264,13 +347,38 @@ def main(argv=None) -> int:
                   f"{d.get('strut_diameter_um', math.nan) / 1e3:7.3f} {f12:>14s} {r['wing_mass_kg'] * 1e6:9.2f} "
                   f"{r['power_rms_W']:10.5f} {r['compliance_ratio']:7.3f} {100 * r['saving_vs_rigid_optimum']:6.1f}%")
         print(f"rigid optimum {p_rigid:.5f} W, abstract-omega_1 optimum {p_abs:.5f} W")
+        for key, ref in (summary["references"] or {}).items():
+            if ref is not None:
+                print(f"{best.material} vs {key:16s} {ref['power_rms_W']:.5f} W, {ref['wing_mass_kg'] * 1e6:.1f} mg: "
+                      f"Lambda {ref['compliance_ratio']:.3f}")
+        st = summary["search"]
+        print(f"search: {st['starts_run']} of {st['starts_planned']} starts run, the best design reached by "
+              f"{st['starts_at_best']}")
         print(f"wrote {out}/summary.json and {summary['definition_file']}")
     return 0
 
 
+def _search_summary(searches: dict, best) -> dict:
+    """The ``search`` keys of the summary: starts run over every material, the starts at the best design of the
+    best material, the best few distinct designs over all materials (at the search's grid and map, before the
+    refinement) and each material's own counts."""
+    designs = sorted((d for r in searches.values() for d in r["best_designs"]), key=lambda d: d["power_rms_nlp_W"])
+    own = searches.get(best.material) if best is not None else None
+    any_report = next(iter(searches.values()), {})
+    return {"starts_run": sum(r["starts_run"] for r in searches.values()),
+            "starts_planned": sum(r["starts_planned"] for r in searches.values()),
+            "starts_at_best": own["starts_at_best"] if own else 0, "material": best.material if best else None,
+            "confirm": any_report.get("confirm"), "tolerance": any_report.get("tolerance"),
+            "intervals": any_report.get("intervals"), "best_designs": designs[:5],
+            "per_material": {m: {k: r[k] for k in ("starts_run", "starts_planned", "starts_converged", "starts_stable",
+                                                    "starts_at_best", "best_power_by_start", "power_by_start")}
+                             for m, r in searches.items()}}
+
+
 def markdown_table(summary: dict) -> str:
-    """The per-material ranking and the references as a markdown table (the one in docs/validation.md)."""
-    refs = summary["references"]
+    """The per-material ranking and the baselines as a markdown table (the one in docs/validation.md), and the
+    three rigid references of every design."""
+    refs = summary["baselines"]
     head = ("| design | membrane | strut | f₁, f₂ (Hz) | ω/ω₁ | wing mass (mg) | P_RMS (W) | Λ (same wing rigid) "
             "| saving vs rigid optimum | peak strain / limit (membrane, strut) | success |")
     lines = [head, "|" + "---|" * 11]
@@ -295,6 +403,16 @@ def markdown_table(summary: dict) -> str:
                      f"| {f} | {r['frequency_ratio']:.3f} | {1e6 * r['wing_mass_kg']:.1f} | {r['power_rms_W']:.4f} | "
                      f"{r['compliance_ratio']:.3f} | {100 * r['saving_vs_rigid_optimum']:+.1f} % | {use} | "
                      f"{r['success']} |")
+    lines += ["", "| design | wing mass (mg) | P_RMS (W) | reference | its wing mass (mg) | its P_RMS (W) | "
+              "Λ = P_ref / P |", "|" + "---|" * 7]
+    for r in summary["ranking"]:
+        for key, ref in (r.get("references") or {}).items():
+            if ref is None:
+                lines.append(f"| {r['material']} | | | {key} | | | failed |")
+                continue
+            lines.append(f"| {r['material']} | {1e6 * r['wing_mass_kg']:.1f} | {r['power_rms_W']:.4f} | {key} | "
+                         f"{1e6 * ref['wing_mass_kg']:.1f} | {ref['power_rms_W']:.4f} | "
+                         f"{ref['compliance_ratio']:.3f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -279,3 +279,25 @@ flapping_frequency_hz = 10.0
         assert np.all(np.abs(out["omega"] / fe.natural_frequency - 1) <= 5e-3)
         assert np.all(_a_error(out["a"].reshape(-1, 2), fe.a) <= 1e-2)
         np.testing.assert_allclose(out["strut_strain"], fe.strut_strain_peak, rtol=2e-2)
+
+
+def test_chebyshev_lobatto_grids_are_nested_bit_for_bit():
+    """The build reuses every reduced solve of a grid in the finer ones: the nodes of degree p are those of degree
+    2p at even indices, exactly (the reuse is keyed by the node's floats)."""
+    from flapopt.fem.design_map import _cheb_nodes
+
+    for p in (1, 2, 4, 8, 16, 32, 64, 128, 256):
+        fine, coarse = _cheb_nodes(2 * p), _cheb_nodes(p)
+        assert np.array_equal(fine[::2], coarse)
+        assert not np.isin(fine[1::2], coarse).any()
+
+
+def test_map_build_progress_goes_to_stderr(strut_wing, capsys, monkeypatch):
+    """FLAPOPT_PROGRESS=1: a tqdm bar on stderr, nothing on stdout (so --json output stays JSON); 0: silent."""
+    box = {"strut_diameter": (0.35e-3, 0.45e-3)}
+    for flag in ("1", "0"):
+        monkeypatch.setenv("FLAPOPT_PROGRESS", flag)
+        build_design_map(strut_wing, box, n_modes=2, mesh_size=5e-3, cache=False)
+        out, err = capsys.readouterr()
+        assert out == ""
+        assert ("design map" in err) == (flag == "1")

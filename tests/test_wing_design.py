@@ -265,6 +265,9 @@ SCRIPT = __import__("pathlib").Path(__file__).resolve().parents[1] / "problems" 
     (["--deflection-limit", "0"], "deflection_limit"),
     (["--strain-limit-factor", "2"], "strain_limit_factor"),
     (["--wing", "missing.toml"], "--wing"),
+    (["--deflection-bound", "both"], "--deflection-bound"),
+    (["--peak-deflection-limit-over-span", "0"], "--peak-deflection-limit-over-span"),
+    (["--confirm", "-1"], "--confirm"),
 ])
 def test_script_bad_input_is_one_line_exit_2(args, needle, tmp_path):
     import subprocess

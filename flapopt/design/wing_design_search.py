@@ -5,7 +5,11 @@ mode lies below the flapping frequency, designs that put the second mode just ab
 stiff heavy wings — and unstable periodic orbits that look better than all of them. :func:`search`:
 
 1. solves from a grid of designs over the box (log-spaced, the centres of ``levels`` equal cells per
-   variable) × a list of start kinematics, in worker processes (:func:`flapopt.ocp.parallel.solve_many`);
+   variable) × a list of start kinematics, in worker processes (:func:`flapopt.ocp.parallel.solve_many`) —
+   or, with ``confirm``, from seeded random designs (log-uniform in the box) paired with the start kinematics
+   in turn, stopping once the best stable design has been reached by ``confirm`` starts (the same power and
+   design to :data:`SAME_DESIGN_RTOL`), at most the grid's number of starts (the rule of
+   :func:`flapopt.design.hover_search.global_search`; deterministic for a seed, whatever the workers);
    with one design variable (the abstract ω₁ knob) it first follows the branch from the stiff end down a
    log grid with the variable fixed and the kinematics re-optimised, and releases the variable from every
    stable local minimum of that curve (as :func:`flapopt.design.hover_search.global_search`);
@@ -17,7 +21,10 @@ stiff heavy wings — and unstable periodic orbits that look better than all of 
    times);
 4. re-checks the result as built (fresh FE from its own definition, CVODES; ``checks["as_built"]``).
 
-:func:`rank_materials` does this for every material pair and ranks them (successful designs by P_RMS first).
+:func:`rank_materials` does this for every material pair and ranks them (successful designs by P_RMS first);
+:func:`search_report` says how sure the search is (starts run, starts at the best, the best few distinct designs,
+the best power against the number of starts) and :func:`references` gives the three rigid references of a
+result, each with its Λ.
 :func:`strain_front` (ε-constraint on ``strain_limit_factor``, :func:`flapopt.ocp.epsilon_constraint`) and
 :func:`mass_curve` (membrane thickness fixed along a grid, :func:`flapopt.ocp.sweep`) are the trade curves
 of ``problems/wing_design.py``.
@@ -36,6 +43,7 @@ from flapopt.design.skeleton import DEG
 from flapopt.design.wing_design import WingDesignProblem, summarise
 from flapopt.design.wing_structure import MATERIAL_PAIRS
 from flapopt.errors import InputError
+from flapopt.fem.design_map import progress_bar
 from flapopt.ocp import Solution, epsilon_constraint, sweep
 from flapopt.ocp.parallel import solve_many
 
@@ -45,6 +53,13 @@ START_KINEMATICS = ({"roll_amplitude": 60 * DEG, "pitch_amplitude": 45 * DEG, "p
                     {"roll_amplitude": 75 * DEG, "pitch_amplitude": 70 * DEG, "pitch_phase": 1.75})
 """Default start kinematics (rad): Table 4.1's, Table 4.1's stroke with a 60° pitch amplitude, the Table 5.2
 optimum, and a wider stroke (the small insects' optima lie there: 75°, 70°)."""
+SAME_DESIGN_RTOL = {"power": 1e-6, "design": 1e-4}
+"""Two stable solves found the same design when their P_RMS (NLP) agree to ``power`` and every structural design
+variable to ``design`` (relative): Ipopt's optima from different starts in one basin agree to ~1e-8 in power
+and ~1e-6 in the design (tol 1e-10 in scaled units), distinct local optima of the co-design differ by ≥ 1e-3."""
+BEST_DESIGNS = 5
+"""Distinct designs listed by :func:`search_report` (best first)."""
+HARMONIC = ("roll_amplitude", "pitch_amplitude", "pitch_phase", "deviation_amplitude", "deviation_phase")
 
 
 @dataclasses.dataclass
@@ -65,6 +80,12 @@ class DesignResult:
     refinements : int
         Map refinements done.
     wall_time_s : float
+    coarse, coarse_problem : Solution, WingDesignProblem
+        The best start at the search's grid and map, before the refinement.
+    starts_planned : int
+        Starts the search could have run (the grid's number; fewer ran when ``confirm`` stopped it).
+    confirm : int or None
+        The stopping rule's count (None: every planned start ran).
     """
 
     material: str
@@ -76,6 +97,8 @@ class DesignResult:
     wall_time_s: float
     coarse: Solution | None = None
     coarse_problem: WingDesignProblem | None = None
+    starts_planned: int = 0
+    confirm: int | None = None
 
     @property
     def success(self) -> bool:
@@ -114,14 +137,15 @@ def _record(problem: WingDesignProblem, sol: Solution, design: dict, kin: dict) 
 def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINEMATICS, parameters: dict | None = None,
            refine: bool = True, refine_factor: float = 1.3, refine_intervals: int | None = None, max_iter: int = 400,
            workers: int | None = 1, n_times: int = 1000, branch_points: int | None = None,
-           branch_kinematics=None) -> DesignResult:
+           branch_kinematics=None, confirm: int | None = None, seed: int = 0) -> DesignResult:
     """The best stable co-designed wing of one problem (see the module notes).
 
     Parameters
     ----------
     problem : WingDesignProblem
     levels : int
-        Grid levels per design variable (``levels``ⁿᵛ design starts).
+        Grid levels per design variable (``levels``ⁿᵛ design starts, each with every start kinematics); with
+        ``confirm`` the most starts the search runs (``levels``ⁿᵛ × ``len(kinematics)``).
     kinematics : sequence of dict
         Start kinematics (``roll_amplitude``, ``pitch_amplitude``, ``pitch_phase``, ... in rad).
     parameters : dict, optional
@@ -142,26 +166,51 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
         One design variable: points of the branch continuation (default max(12, 3 levels)).
     branch_kinematics : sequence of dict, optional
         One design variable: start kinematics of the branches (default ``kinematics``).
+    confirm : int, optional
+        Stop once the best stable design has been reached by this many starts (:data:`SAME_DESIGN_RTOL`), after at
+        least one start per start kinematics; the starts are then seeded random designs (log-uniform in the box),
+        start i with ``kinematics[i % len(kinematics)]``. None (default): the whole grid, in grid order.
+    seed : int
+        Seed of the random designs (``confirm`` only).
     """
     if not refine_factor > 1.0:
         raise InputError(f"refine_factor must be > 1, got {refine_factor!r}")
+    if confirm is not None and (isinstance(confirm, bool) or int(confirm) != confirm or confirm < 1):
+        raise InputError(f"confirm must be an integer >= 1 or None, got {confirm!r}")
     t0 = time.perf_counter()
     pars = problem.parameters(**(parameters or {}))
-    tasks = [(dv, dict(k)) for dv in design_grid(problem, levels) for k in kinematics]
+    kinematics = [dict(k) for k in kinematics]
+    grid = design_grid(problem, levels)
+    if confirm is None or not problem.source.variables:
+        tasks = [(dv, dict(k)) for dv in grid for k in kinematics]
+    else:
+        tasks = [(dv, dict(kinematics[i % len(kinematics)]))
+                 for i, dv in enumerate(random_designs(problem, len(grid) * len(kinematics), seed))]
+    planned = len(tasks)
+    minimum = len(kinematics)
 
     def solve(task):  # the starts are compared by objective and stability; the best is re-checked below
         dv, kin = task
         return problem.solve(problem.start(design=dv, parameters=pars, **kin), parameters=pars, max_iter=max_iter,
                              recheck=False)
 
-    sols = solve_many(solve, tasks, nlp=problem.nlp, workers=workers)
-    cands = [_record(problem, s, dv, kin) for s, (dv, kin) in zip(sols, tasks, strict=True)]
+    with progress_bar(f"co-design {problem.material}", total=planned, unit="start") as bar:
+        def stop(sols):  # evaluated on the ordered prefix: the outcome depends on the tasks only
+            bar.update(1)
+            if confirm is None or len(sols) < minimum:
+                return False
+            recs = [_record(problem, x, *t) for x, t in zip(sols, tasks, strict=False)]
+            return _at_best(recs) >= confirm
+
+        sols = solve_many(solve, tasks, nlp=problem.nlp, workers=workers, stop=stop)
+    cands = [_record(problem, s, dv, kin) for s, (dv, kin) in zip(sols, tasks, strict=False)]
     if len(problem.source.variables) == 1:
         for kin in (kinematics if branch_kinematics is None else branch_kinematics):
             cands += _branch(problem, pars, dict(kin), branch_points or max(12, 3 * levels), max_iter)
     stable = [c for c in cands if c["stable"]]
     if not stable:
-        return DesignResult(problem.material, problem, None, None, cands, 0, time.perf_counter() - t0)
+        return DesignResult(problem.material, problem, None, None, cands, 0, time.perf_counter() - t0,
+                            starts_planned=planned, confirm=confirm)
     best_c = min(stable, key=lambda c: c["objective"])
     best, prob, n_ref = best_c["result"], problem, 0
     coarse = best
@@ -169,7 +218,162 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
         best, prob, n_ref = _refine(problem, best, pars, refine_factor, max_iter, refine_intervals)
     summary = summarise(prob, best, n_times=n_times)
     return DesignResult(problem.material, prob, best, summary, cands, n_ref, time.perf_counter() - t0, coarse,
-                        problem)
+                        problem, starts_planned=planned, confirm=confirm)
+
+
+def random_designs(problem: WingDesignProblem, count: int, seed: int) -> list[dict]:
+    """``count`` designs drawn log-uniformly in the problem's box (SI), reproducible for a seed."""
+    rng = np.random.default_rng(seed)
+    var = problem.source.variables
+    return [{v.name: float(v.lower * (v.upper / v.lower) ** rng.uniform()) for v in var} for _ in range(count)]
+
+
+def same_design(a: dict, b: dict, rtol: dict = SAME_DESIGN_RTOL) -> bool:
+    """Two converged candidates (:func:`search`'s records) found the same design: P_RMS (NLP) and every design
+    variable agree to ``rtol`` (relative, :data:`SAME_DESIGN_RTOL`)."""
+    if abs(a["power_rms_nlp_W"] - b["power_rms_nlp_W"]) > rtol["power"] * abs(b["power_rms_nlp_W"]):
+        return False
+    return all(abs(a["design"][k] - v) <= rtol["design"] * abs(v) for k, v in b["design"].items())
+
+
+def _at_best(cands: list) -> int:
+    """Stable candidates at the same design as the best stable one (0 without any)."""
+    stable = [c for c in cands if c["stable"]]
+    if not stable:
+        return 0
+    best = min(stable, key=lambda c: c["objective"])
+    return sum(same_design(c, best) for c in stable)
+
+
+def distinct_designs(cands: list, rtol: dict = SAME_DESIGN_RTOL) -> list[dict]:
+    """The stable candidates clustered by :func:`same_design`, best first: each cluster's best record and
+    ``count`` (starts that reached it), ``first_start`` (index of the first)."""
+    out: list[dict] = []
+    order = sorted((i for i, c in enumerate(cands) if c["stable"]), key=lambda i: cands[i]["objective"])
+    for i in order:
+        c = cands[i]
+        for o in out:
+            if same_design(c, o["record"], rtol):
+                o["count"] += 1
+                o["first_start"] = min(o["first_start"], i)
+                break
+        else:
+            out.append({"record": c, "count": 1, "first_start": i})
+    return out
+
+
+def search_report(result: DesignResult, *, best: int = BEST_DESIGNS) -> dict:
+    """How sure a :func:`search` is (the ``search`` keys of ``problems/wing_design.py --json``).
+
+    Returns
+    -------
+    dict: ``starts_run``, ``starts_planned``, ``confirm``, ``starts_converged``, ``starts_stable``,
+    ``starts_at_best`` (stable starts at the best design, :data:`SAME_DESIGN_RTOL`), ``tolerance``,
+    ``best_designs`` (the best ``best`` distinct stable designs at the search's grid and map: material, design
+    in m and µm, P_RMS (NLP, W), wing mass, ω_k/2π, starts that reached it, first start), and
+    ``best_power_by_start`` (P_RMS of the best stable design so far after each start, NaN before the first: the
+    convergence curve; it moves to another design only, not by round-off among starts at one design) and
+    ``power_by_start`` (each start's P_RMS, NaN if not stable). "Best" is the least objective (P_RMS for the default
+    objective).
+    """
+    cands = result.candidates
+    designs = distinct_designs(cands)
+    rows = []
+    for d in designs[:best]:
+        c = d["record"]
+        rows.append({"material": result.material, "design": {**{f"{k}_m": v for k, v in c["design"].items()},
+                                                             **{f"{k}_um": 1e6 * v for k, v in c["design"].items()}},
+                     "power_rms_nlp_W": c["power_rms_nlp_W"], "wing_mass_kg": c["wing_mass_kg"],
+                     "natural_frequencies_hz": c["natural_frequencies_hz"], "floquet_max_abs": c["floquet_max_abs"],
+                     "starts": d["count"], "first_start": d["first_start"]})
+    curve, cur = [], None
+    for c in cands:  # the running best moves only to another (better) design, not by round-off within one
+        if c["stable"] and (cur is None or (c["objective"] < cur["objective"] and not same_design(c, cur))):
+            cur = c
+        curve.append(math.nan if cur is None else cur["power_rms_nlp_W"])
+    return {"material": result.material, "starts_run": len(cands), "starts_planned": result.starts_planned,
+            "confirm": result.confirm, "starts_converged": sum(bool(c["converged"]) for c in cands),
+            "starts_stable": sum(bool(c["stable"]) for c in cands), "starts_at_best": designs[0]["count"] if designs
+            else 0, "tolerance": dict(SAME_DESIGN_RTOL), "best_designs": rows, "best_power_by_start": curve,
+            "power_by_start": [c["power_rms_nlp_W"] if c["stable"] else math.nan for c in cands],
+            "intervals": result.coarse_problem.nlp.N if result.coarse_problem is not None else result.problem.nlp.N}
+
+
+REFERENCES = ("reference_rigid", "same_mass_rigid", "frozen_rigid")
+"""The three rigid references of a co-designed wing (:func:`references`), the fair comparison second."""
+
+
+def references(result: DesignResult, reference_rigid: DesignResult | None, *, kinematics=START_KINEMATICS,
+               workers: int | None = 1, n_times: int = 1000) -> dict:
+    """The three rigid references of a co-design result, each with its compliance ratio Λ = P_RMS,ref / P_RMS.
+
+    P_RMS is the designed wing's as built (``result.summary["power_rms_W"]``: fresh FE, CVODES); every
+    reference's P_RMS is its own time-domain value (CVODES, the rigid wing):
+
+    ``reference_rigid``
+        The reference definition's rigid wing (for the hawkmoth the dissertation's Table 5.1 wing, 46.6 mg) at its
+        own optimum kinematics (``reference_rigid``: the :func:`search` of ``design="rigid"`` on the reference
+        definition). Λ > 1: the designed wing needs less power than the reference wing as the dissertation flies it.
+    ``same_mass_rigid``
+        A rigid wing with the designed wing's mass and inertia (its definition, the same fuselage, lift = the same
+        weight) at *its own* optimum kinematics: the fair comparison — what a designer could build instead at the
+        same mass. Searched from the designed wing's kinematics and ``kinematics`` at the result's grid.
+    ``frozen_rigid``
+        The same wing made rigid on the designed wing's kinematics (the seed's Eq. 5.6 Λ, ``compliance_ratio``).
+        These kinematics lift the same weight with the rigid wing (the model's loads are those of the undeformed
+        wing; ``lift_to_weight`` is the rigid wing's own, re-simulated), so they are a feasible point of the
+        ``same_mass_rigid`` problem: P_same_mass ≤ P_frozen at one grid (``power_rms_nlp_W``).
+
+    Returns
+    -------
+    dict name -> {``name``, ``description``, ``power_rms_W``, ``compliance_ratio``, ``wing_mass_kg``,
+    ``lift_to_weight``, ``power_rms_nlp_W`` (the NLP's, at ``intervals``), ``intervals``, ``success``, and the
+    kinematics (deg, rad)}; ``None`` entries where a reference has no successful solve.
+    """
+    from flapopt.analysis.wingbeat import evaluate_wingbeat
+    from flapopt.model.wing import Wing
+
+    if result.summary is None:
+        raise InputError("references: the search found no design")
+    s, prob, sol = result.summary, result.problem, result.best
+    p = s["power_rms_W"]
+    out: dict = {}
+
+    def entry(name, description, power, mass, lift, power_nlp, intervals, success, summary=None):
+        row = {"name": name, "description": description, "power_rms_W": power, "compliance_ratio": power / p,
+               "wing_mass_kg": mass, "lift_to_weight": lift, "power_rms_nlp_W": power_nlp, "intervals": intervals,
+               "success": success}
+        if summary is not None:
+            row.update({k: summary[k] for k in ("roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
+                                                "deviation_amplitude_deg", "deviation_phase_rad")})
+        return row
+
+    r = reference_rigid
+    out["reference_rigid"] = None if r is None or r.summary is None else entry(
+        "reference_rigid", f"rigid {prob.reference.name} wing (the reference definition's mass), its own optimum "
+        "kinematics", r.summary["power_rms_W"], r.summary["wing_mass_kg"], r.summary["lift_to_weight"],
+        r.summary["power_rms_nlp_W"], r.problem.nlp.N, r.success, r.summary)
+    designed = prob.definition_at(sol)  # its flier: the fuselage + two designed wings
+    # a few solves of a small NLP: interpreted kernels (the compiled ones' numbers to round-off) spare a C compile
+    rigid = WingDesignProblem(designed, design="rigid", spec=prob.spec, intervals=prob.nlp.N,
+                              degree=prob.nlp.scheme.degree, kernels="interpreted")
+    own = {k: float(sol.variables[k]) for k in HARMONIC}
+    same = search(rigid, levels=1, kinematics=[own, *kinematics], workers=workers, n_times=n_times,
+                  parameters={"damping_ratio": float(sol.parameters["damping_ratio"])})
+    out["same_mass_rigid"] = None if same.summary is None else entry(
+        "same_mass_rigid", "rigid wing of the designed wing's mass and inertia, its own optimum kinematics (the "
+        "fair comparison)", same.summary["power_rms_W"], same.summary["wing_mass_kg"],
+        same.summary["lift_to_weight"], same.summary["power_rms_nlp_W"], rigid.nlp.N, same.success, same.summary)
+    # the same wing made rigid, frozen kinematics: its lift re-simulated on the rigid wing
+    mp = designed.mass_properties()
+    wb = evaluate_wingbeat(Wing(designed.planform, mp, None, designed.name), prob.kinematics_of(sol),
+                           designed.flier.coefficients, body_mass=s["total_mass_kg"], n_times=n_times,
+                           added_mass=prob.spec.added_mass)
+    out["frozen_rigid"] = entry(
+        "frozen_rigid", "the designed wing made rigid (same mass and inertia) on the designed wing's kinematics",
+        s["power_rms_rigid_W"], s["wing_mass_kg"], wb.summary["lift_to_weight"], s["power_rms_rigid_nlp_W"],
+        prob.nlp.N, bool(result.success), s)
+    return out
 
 
 def _branch(problem: WingDesignProblem, pars: dict, kin: dict, points: int, max_iter: int) -> list[dict]:
@@ -280,9 +484,14 @@ def strain_front(problem: WingDesignProblem, sol: Solution, fractions=(1.0, 0.9,
     return rows
 
 
-def mass_curve(problem: WingDesignProblem, sol: Solution, thicknesses=None, *, points: int = 9) -> list[dict]:
+def mass_curve(problem: WingDesignProblem, sol: Solution, thicknesses=None, *, points: int = 9,
+               branch: str = "both") -> list[dict]:
     """P_RMS against wing mass: the membrane thickness fixed along a grid across the box (strut, kinematics
     re-optimised), continued from ``sol`` (:func:`flapopt.ocp.sweep`).
+
+    The continuation marches up and down from the grid value nearest to ``sol``'s thickness (the anchor), each
+    direction warm-started from the anchor's solve; ``branch="up"`` / ``"down"`` returns one direction only (with
+    the anchor): the two are independent, so :func:`mass_curves` runs them in parallel with the same results.
 
     Returns
     -------
@@ -291,9 +500,16 @@ def mass_curve(problem: WingDesignProblem, sol: Solution, thicknesses=None, *, p
     """
     if "membrane_thickness" not in problem.design_names:
         raise InputError("mass_curve needs membrane_thickness among the design variables")
+    if branch not in ("both", "up", "down"):
+        raise InputError(f"branch must be 'both', 'up' or 'down', got {branch!r}")
     v = next(x for x in problem.source.variables if x.name == "membrane_thickness")
     vals = np.geomspace(v.lower, v.upper, points) if thicknesses is None else np.asarray(thicknesses, float)
-    sols = sweep(problem.nlp, "membrane_thickness", vals, start=sol, how="fix",
+    anchor = float(vals[np.argmin(np.abs(vals - float(sol.variables["membrane_thickness"])))])
+    if branch == "up":
+        vals = vals[vals >= anchor]
+    elif branch == "down":
+        vals = vals[vals <= anchor]
+    sols = sweep(problem.nlp, "membrane_thickness", vals, start=sol, how="fix", anchor=anchor,
                  parameters=dict(sol.parameters), ok=lambda r: r.converged)
     rows = []
     for s in sols:
@@ -305,3 +521,57 @@ def mass_curve(problem: WingDesignProblem, sol: Solution, thicknesses=None, *, p
                        natural_frequencies_hz=frequencies_hz(s))
         rows.append(row)
     return rows
+
+
+def mass_curves(items: dict, *, workers: int | None = 1, points: int = 9) -> dict:
+    """:func:`mass_curve` of several problems, both directions of each in parallel (:func:`parallel_map`).
+
+    Parameters
+    ----------
+    items : dict
+        name -> (problem, solution).
+
+    Returns
+    -------
+    dict name -> rows, the same rows as ``mass_curve(problem, solution)`` (each direction is its own continuation
+    from the anchor, as there).
+    """
+    tasks = [(name, b) for name in items for b in ("up", "down")]
+    parts = parallel_map(lambda t: mass_curve(*items[t[0]], points=points, branch=t[1]), tasks, workers=workers)
+    return {name: join_branches(parts[2 * i], parts[2 * i + 1]) for i, name in enumerate(items)}
+
+
+def join_branches(up: list[dict], down: list[dict]) -> list[dict]:
+    """The rows of ``mass_curve(..., branch="up")`` and ``"down"`` as one curve sorted by thickness (the anchor,
+    in both, once: the same solve)."""
+    return sorted(down[:-1] + up, key=lambda r: r["membrane_thickness_m"])
+
+
+_MAP_JOB: dict = {}
+
+
+def _map_run(i: int):
+    return _MAP_JOB["fn"](_MAP_JOB["tasks"][i])
+
+
+def parallel_map(fn, tasks, *, workers: int | None = 1) -> list:
+    """``[fn(task) for task in tasks]`` in forked worker processes (results in task order), for work whose results
+    are plain data (rows of numbers) rather than one :class:`~flapopt.ocp.Solution`
+    (:func:`flapopt.ocp.parallel.solve_many` for those). The workers inherit the built problems; without ``fork``
+    or with one worker the tasks run here."""
+    import multiprocessing as mp
+    import signal
+
+    from flapopt.ocp.parallel import default_workers
+
+    tasks = list(tasks)
+    workers = default_workers() if workers is None else max(1, int(workers))
+    if workers == 1 or len(tasks) <= 1 or "fork" not in mp.get_all_start_methods():
+        return [fn(t) for t in tasks]
+    _MAP_JOB.update(fn=fn, tasks=tasks)
+    try:
+        init = lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)  # noqa: E731 - Ctrl-C is the parent's
+        with mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=init) as pool:
+            return list(pool.imap(_map_run, range(len(tasks))))
+    finally:
+        _MAP_JOB.clear()

@@ -504,8 +504,9 @@ def build_design_map(defn: WingDefinition, box: DesignBox | dict | None = None, 
     path = _cache_dir() / f"{defn.name}-{key}.npz"
     if cache and path.exists():
         return DesignMap.load(path)
-    with _single_thread_blas():  # many small dense eigenproblems: BLAS threads only add overhead
-        dm = _build(defn, full, int(n_modes), h, fit_tol, rb_tol, max_nodes, seed)
+    with _single_thread_blas(), progress_bar(f"design map {defn.name}", unit="node") as bar:
+        # many small dense eigenproblems: BLAS threads only add overhead
+        dm = _build(defn, full, int(n_modes), h, fit_tol, rb_tol, max_nodes, seed, bar)
     if cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         dm.save(path)
@@ -525,7 +526,16 @@ def _cache_dir() -> pathlib.Path:
     return cache_root() / "design_maps"
 
 
-def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
+def progress_bar(desc: str, *, total: int | None = None, unit: str = "it"):
+    """A tqdm bar on stderr (:func:`flapopt.progress.progress`: on when stderr is a terminal,
+    ``FLAPOPT_PROGRESS=1``/``0`` forces it), never on stdout, so ``--json`` output stays JSON. A context
+    manager; ``update(k)`` advances it."""
+    from flapopt.progress import progress
+
+    return progress(None, desc, total=total, unit=unit)
+
+
+def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed, progress=None) -> DesignMap:
     fe = wing_fe(defn, h)
     rng = np.random.default_rng(seed)
     ranges = _box_ranges(defn, full)
@@ -565,7 +575,22 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
             break
         snaps += bad
 
-    # 2. Chebyshev interpolation, degrees doubled per coordinate until the held-out error is met
+    # 2. Chebyshev interpolation, degrees doubled per coordinate until the held-out error is met.
+    # Chebyshev–Lobatto grids are nested (degree 2p contains the nodes of degree p, bit for bit:
+    # π·2k/(2p) = π·k/p exactly), so every reduced solve is done once per node and reused by the finer
+    # grids and by every round's held-out points; the mode signs are set per grid, as before. The
+    # outputs of −φ_k are those of φ_k with â_k negated (the strain and deflection peaks are of |·|).
+    solved: dict = {}
+    a_cols = slice(n, 3 * n)
+
+    def reduced_outputs(xi):
+        key = tuple(float(x) for x in xi)
+        hit = solved.get(key)
+        if hit is None:
+            p = point(xi)
+            lam, Y, M = sampler.reduced(p)
+            hit = solved[key] = (Y, M, sampler.outputs(lam, sampler.V @ Y, p))
+        return hit
 
     def sample_grid(degs):
         grids = [_cheb_nodes(p) for p in degs]
@@ -578,17 +603,19 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
         while queue:
             idx, parent = queue.popleft()
             xi = np.array([grids[i][j] for i, j in enumerate(idx)])
-            p = point(xi)
-            lam, Y, M = sampler.reduced(p)
+            Y, M, raw = reduced_outputs(xi)
             if parent is None:  # sign convention at the centre: largest nodal deflection positive
                 vert = (fe.T @ (sampler.V @ Y))[fe.nodal_dofs[0]]
                 sg = np.sign(vert[np.argmax(np.abs(vert), axis=0), np.arange(n)])
             else:
                 sg = np.sign(np.einsum("ik,ik->k", Y, M @ vecs[parent]))
                 sg[sg == 0] = 1.0
-            Y = Y * sg
-            vecs[idx] = Y
-            vals[idx] = sampler.outputs(lam, sampler.V @ Y, p)
+            vecs[idx] = Y * sg
+            row = raw.copy()
+            row[a_cols] = raw[a_cols] * np.repeat(sg, 2)
+            vals[idx] = row
+            if progress is not None:
+                progress.update(1)
             for d in range(D):
                 for step in (-1, 1):
                     nb = list(idx)
@@ -620,9 +647,7 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
         C = fit(vals, degs)
         errs = np.zeros((len(tests), 5))
         for j, x in enumerate(tests):
-            p = point(x)
-            lam, Y, M = sampler.reduced(p)
-            ref = sampler.outputs(lam, sampler.V @ Y, p)
+            ref = reduced_outputs(x)[2]
             got = evaluate(C, degs, x)
             errs[j, 0] = np.max(np.abs(np.exp(0.5 * (got[:n] - ref[:n])) - 1.0))
             ar, ag = ref[n:3 * n].reshape(n, 2), got[n:3 * n].reshape(n, 2)
@@ -636,6 +661,8 @@ def _build(defn, full, n, h, fit_tol, rb_tol, max_nodes, seed) -> DesignMap:
         history.append({"degrees": list(degs), "nodes": int(np.prod([p + 1 for p in degs])),
                         "omega": float(worst[0]), "a": float(worst[1]), "membrane_strain": float(worst[2]),
                         "strut_strain": float(worst[3]), "deflection": float(worst[4])})
+        if progress is not None:
+            progress.set_postfix_str(f"degrees {degs}, omega error {worst[0]:.1e}")
         ok = worst[0] <= fit_tol and worst[1] <= fit_tol and worst[2] <= 20 * fit_tol and worst[3] <= 20 * fit_tol
         if ok or D == 0:
             break

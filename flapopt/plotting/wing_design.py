@@ -66,6 +66,40 @@ def plot_strain_front(out: pathlib.Path, rows: list[dict], material: str) -> str
     return _save(fig, out / "pareto_power_vs_strain_margin.png")
 
 
+def plot_search_convergence(out: pathlib.Path, curves: dict, *, starts: dict | None = None,
+                            confirm: int | None = None) -> str:
+    """The co-design search's convergence: the best stable P_RMS found against the number of starts, per material.
+
+    Parameters
+    ----------
+    curves : dict
+        material -> best stable P_RMS (W, NaN before the first stable start) after each start
+        (``best_power_by_start`` of :func:`flapopt.design.wing_design_search.search_report`).
+    starts : dict, optional
+        material -> each start's P_RMS (W, NaN if not stable; ``power_by_start``), drawn as dots.
+    confirm : int, optional
+        The stopping rule's count, for the title.
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for i, (mat, ys) in enumerate(curves.items()):
+        xs = list(range(1, len(ys) + 1))
+        ax.step(xs, ys, where="post", color=f"C{i}", lw=1.4, label=f"{mat}: best so far ({len(ys)} starts)")
+        pts = [(x, y) for x, y in zip(xs, (starts or {}).get(mat, []), strict=False) if y == y]
+        if pts:
+            ax.plot(*zip(*pts, strict=True), ".", color=f"C{i}", ms=5, alpha=0.5)
+    ax.ticklabel_format(axis="y", useOffset=False)
+    ys = [y for v in (*curves.values(), *(starts or {}).values()) for y in v if y == y]
+    if ys and max(ys) - min(ys) < 1e-3 * max(ys):  # one design only: a readable ±1 % window, not round-off
+        mid = 0.5 * (max(ys) + min(ys))
+        ax.set_ylim(0.99 * mid, 1.01 * mid)
+    rule = f"stopped at {confirm} starts on the best" if confirm else "every start of the grid"
+    ax.set(xlabel="starts solved (dots: each stable start)", ylabel="P_RMS, one wing (W)",
+           title=f"co-design search convergence ({rule})")
+    ax.legend(fontsize=7)
+    return _save(fig, out / "search_convergence.png")
+
+
 def plot_scale_study(out: pathlib.Path, rows: list[dict]) -> str:
     """The scale study: saving against the rigid optimum and ω/ω₁, per insect, abstract and buildable."""
     plt = _plt()
