@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import pathlib
 
+from flapopt.plotting import legend_if_any, reference_line, save_figure
+
 
 def _plt():
     import matplotlib
@@ -16,10 +18,9 @@ def _plt():
 
 
 def _save(fig, path: pathlib.Path) -> str:
+    """Lay out and write the figure whole or not at all (:func:`flapopt.plotting.save_figure`)."""
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_mass_curves(out: pathlib.Path, curves: dict, *, references: dict | None = None) -> str:
@@ -46,7 +47,7 @@ def plot_mass_curves(out: pathlib.Path, curves: dict, *, references: dict | None
                 [y for y, r in zip(p, ok, strict=True) if not r["stable"]], "o", mfc="none", color=f"C{i}", ms=4)
     for j, (label, p) in enumerate((references or {}).items()):
         ax.axhline(p, color="k", lw=0.8, ls=("--", ":", "-.")[j % 3], label=label)
-    ax.set(xlabel="wing mass (mg)", ylabel="P_RMS, one wing (W)",
+    ax.set(xlabel="wing mass (mg)", ylabel="RMS power, one wing (W)",
            title="co-design: P_RMS vs wing mass (filled: stable, open: unstable)")
     ax.legend(fontsize=7)
     return _save(fig, out / "power_vs_wing_mass.png")
@@ -58,10 +59,11 @@ def plot_strain_front(out: pathlib.Path, rows: list[dict], material: str) -> str
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
     ok = [r for r in rows if r.get("power_rms_W") is not None]
     ax.plot([r["strain_margin"] for r in ok], [r["power_rms_W"] for r in ok], "o-")
-    for r in ok:
-        if not r["success"]:
-            ax.plot(r["strain_margin"], r["power_rms_W"], "rx", ms=8)
-    ax.set(xlabel="strain margin 1 − peak/limit (worse of membrane, strut)", ylabel="P_RMS, one wing (W)",
+    failed = [r for r in ok if not r["success"]]
+    ax.plot([r["strain_margin"] for r in failed], [r["power_rms_W"] for r in failed], "rx", ms=8,
+            label="not a success")
+    legend_if_any(ax, fontsize=7)
+    ax.set(xlabel="strain margin 1 − peak/limit (worse of membrane, strut)", ylabel="RMS power, one wing (W)",
            title=f"Pareto front, {material} (x: not a success)")
     return _save(fig, out / "pareto_power_vs_strain_margin.png")
 
@@ -94,9 +96,9 @@ def plot_search_convergence(out: pathlib.Path, curves: dict, *, starts: dict | N
         mid = 0.5 * (max(ys) + min(ys))
         ax.set_ylim(0.99 * mid, 1.01 * mid)
     rule = f"stopped at {confirm} starts on the best" if confirm else "every start of the grid"
-    ax.set(xlabel="starts solved (dots: each stable start)", ylabel="P_RMS, one wing (W)",
+    ax.set(xlabel="starts solved (dots: each stable start)", ylabel="RMS power, one wing (W)",
            title=f"co-design search convergence ({rule})")
-    ax.legend(fontsize=7)
+    legend_if_any(ax, fontsize=7)
     return _save(fig, out / "search_convergence.png")
 
 
@@ -111,11 +113,11 @@ def plot_scale_study(out: pathlib.Path, rows: list[dict]) -> str:
         ratio = [r[key].get("frequency_ratio", math.nan) for r in rows]
         ax[0].bar([i + 0.38 * (k - 0.5) for i in x], s, width=0.36, label=label)
         ax[1].plot(x, ratio, "o-", label=label)
-    ax[0].axhline(0.0, color="k", lw=0.6)
+    reference_line(ax[0], 0.0, "no saving", axis="y", color="k", lw=0.6, ls="-")
     ax[0].set(xticks=x, xticklabels=names, ylabel="power saving vs rigid optimum (%)",
               title="elastic benefit by size")
     ax[1].axhline(0.3, color="k", lw=0.6, ls="--", label="seed: ω/ω₁ ≤ 0.3")
     ax[1].set(xticks=x, xticklabels=names, ylabel="ω/ω₁ at the optimum", title="frequency ratio")
     for a in ax:
-        a.legend(fontsize=7)
+        legend_if_any(a, fontsize=7)
     return _save(fig, out / "scale_study.png")
