@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -38,7 +39,11 @@ from flapopt.design.actuator_codesign import ActuatorCodesignProblem, ActuatorSp
 from flapopt.design.declarations import Quantity, batch_parameter_info, grid_rules
 from flapopt.design.passive_pitch import PassivePitchProblem, PassivePitchSpec, hawkmoth_with_axis, summarise
 from flapopt.ocp import continuation
+from flapopt.progress import phase, progress
 from flapopt.stage.wing_drive import dc_motor_from_stage
+from flapopt.studies.runner import TaskFailed, start_forked
+
+KINDS = ("linear", "dc")
 
 
 def parse_args(argv=None):
@@ -64,44 +69,95 @@ def passive_optimum(intervals: int, degree: int):
     return pp, sol
 
 
-def codesign(kind: str, pp, ps, intervals: int, degree: int):
+def codesign_problem(kind: str, intervals: int, degree: int) -> ActuatorCodesignProblem:
     spec = ActuatorSpec(kind=kind, motor=dc_motor_from_stage() if kind == "dc" else None)
-    ap = ActuatorCodesignProblem(hawkmoth_with_axis("leading_edge"), spec, intervals=intervals, degree=degree,
-                                 ipopt_options={"ipopt.max_iter": 500})
+    return ActuatorCodesignProblem(hawkmoth_with_axis("leading_edge"), spec, intervals=intervals, degree=degree,
+                                   ipopt_options={"ipopt.max_iter": 500})
+
+
+def codesign(kind: str, pp, ps, intervals: int, degree: int):
+    ap = codesign_problem(kind, intervals, degree)
     return ap, ap.solve(ap.start_from(ps, pp))
 
 
-def sweeps(ap, sol, n: int) -> dict:
-    """Power vs transmission (k_a held at the optimum) and vs actuator stiffness (T held), the drive, hinge
-    and ω₁ re-optimised: one warm-started branch each (flapopt.ocp.continuation, as ocp.sweep)."""
+def dc_summary(pp, ps, intervals: int, degree: int) -> dict:
+    """The DC-motor co-design's summary (``summary["dc_motor"]``)."""
+    dp, dsol = codesign("dc", pp, ps, intervals, degree)
+    s = summarise(dp, dsol)
+    s["objective_kind"] = "mean electrical power V i (copper loss included, regenerative)"
+    s["motor"] = dp.spec.motor.name
+    return s
+
+
+def _compile(kind: str, intervals: int, degree: int) -> None:
+    codesign_problem(kind, intervals, degree)  # its kernels land in the on-disk cache (flapopt.cache)
+
+
+def _result(job):
+    try:
+        return job.result()
+    except TaskFailed:  # the cache stays cold: the problem is built (and compiled) where it is needed
+        return None
+
+
+SWEPT = (("transmission", "actuator_stiffness"), ("actuator_stiffness", "transmission"))
+
+
+def branch(ap, sol, name: str, other: str, n: int) -> list[dict]:
+    """Power vs ``name`` (``other`` held at the optimum), the drive, hinge and ω₁ re-optimised: one
+    warm-started branch (flapopt.ocp.continuation, as ocp.sweep)."""
     P = sol.variables
+    lo, hi = ap.ocp.declared(name).lower[0], ap.ocp.declared(name).upper[0]
+    vals = [v for v in P[name] * np.geomspace(0.25, 4.0, n | 1) if lo <= v <= hi]
+
+    def step(v, warm):
+        fix = {name: v, other: P[other]}
+        return ap.nlp.solve(warm=warm, fix=fix) if warm is not None else ap.nlp.solve(guess=sol, fix=fix)
+
+    res = continuation(step, vals, anchor=vals[len(vals) // 2], start=sol, max_failures=2)
+    return [{"value": float(v), "success": s.success,
+             "power_rms_W": ap.scales.power_W * math.sqrt(s.objective) if s.converged else None,
+             "floquet_max_abs": s.floquet_max_abs if s.converged else None} for v, s in res]
+
+
+def sweeps(ap, sol, n: int) -> dict:
+    """Power vs transmission (k_a held at the optimum) and vs actuator stiffness (T held): :func:`branch`
+    each, the first in a forked process beside the second (independent branches: the same points)."""
+    first = start_forked(lambda: branch(ap, sol, *SWEPT[0], n))
     out = {}
-    for name, other in (("transmission", "actuator_stiffness"), ("actuator_stiffness", "transmission")):
-        lo, hi = ap.ocp.declared(name).lower[0], ap.ocp.declared(name).upper[0]
-        vals = [v for v in P[name] * np.geomspace(0.25, 4.0, n | 1) if lo <= v <= hi]
-
-        def step(v, warm, name=name, other=other):
-            fix = {name: v, other: P[other]}
-            return ap.nlp.solve(warm=warm, fix=fix) if warm is not None else ap.nlp.solve(guess=sol, fix=fix)
-
-        res = continuation(step, vals, anchor=vals[len(vals) // 2], start=sol, max_failures=2)
-        out[name] = [{"value": float(v), "success": s.success,
-                      "power_rms_W": ap.scales.power_W * math.sqrt(s.objective) if s.converged else None,
-                      "floquet_max_abs": s.floquet_max_abs if s.converged else None} for v, s in res]
+    with progress(total=len(SWEPT), desc="actuator_codesign: sweeps", unit="branch") as bar:
+        second = branch(ap, sol, *SWEPT[1], n)
+        bar.update(1)
+        try:
+            out[SWEPT[0][0]] = first.result()
+        except TaskFailed:  # computed here instead
+            out[SWEPT[0][0]] = branch(ap, sol, *SWEPT[0], n)
+        bar.update(1)
+    out[SWEPT[1][0]] = second
     return out
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
     out = output_directory(args.out)
-    pp, ps = passive_optimum(args.intervals, args.degree)
-    ap, sol = codesign("linear", pp, ps, args.intervals, args.degree)
-    dp, dsol = codesign("dc", pp, ps, args.intervals, args.degree)
+    n, d = args.intervals, args.degree
+    # independent pieces in forked processes (the same NLPs and starts, so the same optima): the two
+    # co-design problems' kernels compile into the on-disk cache while this process finds the passive
+    # optimum; then the DC co-design runs beside the linear one and its sweeps
+    compiled = os.environ.get("FLAPOPT_KERNELS", "compiled") == "compiled"
+    ahead = {k: start_forked(lambda k=k: _compile(k, n, d)) for k in KINDS} if compiled else {}
+    with phase("actuator_codesign: passive-pitch optimum"):
+        pp, ps = passive_optimum(n, d)
+    if "dc" in ahead:
+        _result(ahead.pop("dc"))
+    dc_job = start_forked(lambda: dc_summary(pp, ps, n, d))
+    with phase("actuator_codesign: linear-actuator co-design"):
+        if "linear" in ahead:
+            _result(ahead.pop("linear"))
+        ap, sol = codesign("linear", pp, ps, n, d)
     summary = summarise(ap, sol)
     summary["objective_kind"] = "RMS of the actuator drive power Θ V δ̇ (mechanical; no electrical loss model)"
-    summary["dc_motor"] = summarise(dp, dsol)
-    summary["dc_motor"]["objective_kind"] = "mean electrical power V i (copper loss included, regenerative)"
-    summary["dc_motor"]["motor"] = dp.spec.motor.name
+    summary["dc_motor"] = None  # its place in summary.json; filled below
     summary["prescribed_roll_passive_pitch"] = {k: ps.summary[k] for k in ("power_rms_W", "roll_torque_rms_Nm")}
     summary["linear_actuator_parameters"] = {"mass_kg": ap.spec.linear.mass, "force_per_volt_N_per_V":
                                              ap.spec.linear.force_per_volt, "voltage_max_V": ap.spec.linear.voltage_max,
@@ -110,6 +166,9 @@ def main(argv=None) -> int:
         sw = sweeps(ap, sol, args.sweep_points)
         summary["sweeps"] = sw
         summary["figures"] = [plot(out, ap, sol, sw)]
+    with phase("actuator_codesign: DC-motor co-design"):
+        dc = _result(dc_job)
+    summary["dc_motor"] = dc if dc is not None else dc_summary(pp, ps, n, d)
     with_provenance(summary)  # versions, commit, command line, times
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))  # whole or not at all
     write_text(out / "solution.json", sol.to_json())

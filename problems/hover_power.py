@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import statistics
 import sys
 
@@ -43,6 +44,8 @@ from flapopt.design.hover_search import global_search, search_report
 from flapopt.design.hover_sweeps import sweep_natural_frequency
 from flapopt.errors import check_choice
 from flapopt.ocp import Solution
+from flapopt.progress import phase
+from flapopt.studies.runner import TaskFailed, start_forked
 
 OWN_OUTPUTS = ("summary.json", "solution.json", "trajectories.csv", "sweep.json", "fig5_*.png")
 """What this script writes into its folder: a rerun replaces these (and only these)."""
@@ -74,19 +77,37 @@ def parse_args(argv=None):
     return a
 
 
+def rigid_problem(args) -> HoverProblem:
+    """The rigid-wing problem of the comparison (step 3; the library's default kernels)."""
+    return HoverProblem(spec=HoverSpec(elastic=False, objective=args.objective), intervals=args.intervals,
+                        degree=args.degree)
+
+
+def _compile_rigid(args) -> None:
+    rigid_problem(args)  # its kernels land in the on-disk cache (flapopt.cache), keyed by their hash
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     out = output_directory(args.out if args.out is not None else
                            variant_folder("results/hover_power", objective=None if args.objective == "rms"
                                           else args.objective))
+    # the rigid problem's kernels compile in a forked process (into the on-disk cache) while this one
+    # builds the elastic problem: two compilers at once on a multi-core machine, the same NLPs
+    compiled = os.environ.get("FLAPOPT_KERNELS", "compiled") == "compiled"
+    ahead = start_forked(lambda: _compile_rigid(args)) if compiled else None
 
     # 1. the elastic-wing problem (Table 5.1 hawkmoth), built once
-    elastic = HoverProblem(spec=HoverSpec(objective=args.objective), intervals=args.intervals,
-                           degree=args.degree, ipopt_options={"ipopt.max_iter": 150}, kernels=args.kernels)
+    with phase("hover_power: building the elastic problem"):
+        elastic = HoverProblem(spec=HoverSpec(objective=args.objective), intervals=args.intervals,
+                               degree=args.degree, ipopt_options={"ipopt.max_iter": 150}, kernels=args.kernels)
 
     # 2. global search for the best stable optimum, re-checked in the time domain
-    search = global_search(elastic, starts=args.starts, seed=args.seed)
+    with phase("hover_power: global search"):
+        search = global_search(elastic, starts=args.starts, seed=args.seed)
     if search.best is None:  # a result (exit 1), with the reason: an infeasible lift constraint needs no more starts
+        if ahead is not None:
+            ahead.cancel()
         print(json.dumps({"status": "no stable optimum found", "starts": search.starts,
                           "diagnosis": search.diagnosis()}))
         return 1
@@ -94,26 +115,35 @@ def main(argv=None) -> int:
     summary = summarise(elastic, best)
 
     # 3. the rigid-wing problem, started from the elastic optimum's kinematics
-    rigid = HoverProblem(spec=HoverSpec(elastic=False, objective=args.objective), intervals=args.intervals,
-                         degree=args.degree)
-    rig = rigid.solve({k: best.variables[k] for k in rigid.variable_names})
-    rig_summary = summarise(rigid, rig)
+    with phase("hover_power: rigid wing"):
+        if ahead is not None:
+            try:
+                ahead.result()
+            except TaskFailed:  # the cache stays cold: built (and compiled) here instead
+                pass
+        rigid = rigid_problem(args)
+        rig = rigid.solve({k: best.variables[k] for k in rigid.variable_names})
+        rig_summary = summarise(rigid, rig)
 
     summary.update({
         **search_report(search, elastic, rig_summary, summary["power_rms_W"]),
         "intervals": args.intervals, "degree": args.degree, "objective_kind": args.objective,
     })
 
-    # 4. figures, trajectories and the ω₁ sweeps (Fig. 5.4–5.6)
+    # 4. figures, trajectories and the ω₁ sweeps (Fig. 5.4–5.6): the Fig. 5.4/5.5 figures and the
+    # fixed-kinematics sweep in forked processes while this one runs the re-optimised sweep
     if not args.no_figures:
         from flapopt.plotting.hover import optimum_wingbeat, plot_power, plot_sweep, write_trajectories
 
         el, rg = optimum_wingbeat(elastic, best)
         write_trajectories(out / "trajectories.csv", el, rg)
         grid = np.geomspace(30.0, 500.0, 60)
-        fixed = sweep_natural_frequency(elastic, best, grid, reoptimise=False)
-        reopt = sweep_natural_frequency(elastic, best, grid, reoptimise=True)
-        figs = plot_power(out, el, rg, best.parameters["frequency_hz"])
+        with phase("hover_power: figures and ω₁ sweeps"):
+            figures = start_forked(lambda: plot_power(out, el, rg, best.parameters["frequency_hz"]))
+            fixed_job = start_forked(lambda: sweep_natural_frequency(elastic, best, grid, reoptimise=False))
+            reopt = sweep_natural_frequency(elastic, best, grid, reoptimise=True)
+            fixed = fixed_job.result()
+            figs = figures.result()
         figs.append(plot_sweep(out, fixed, reopt, summary["natural_frequency_hz"]))
         summary["figures"] = figs
         summary["sweep_warm_solve_time_median_s"] = statistics.median(r["solve_s"] for r in reopt if r["success"])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from flapopt.design.hover import HoverProblem, HoverSpec, summarise
-from flapopt.design.hover_sweeps import pareto_bound, sweep_parameter
+from flapopt.design.hover_sweeps import pareto_bound, sweep_natural_frequency, sweep_parameter
 from flapopt.errors import InputError
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -78,6 +78,22 @@ def test_epsilon_constraint_front_and_frequency_sweep(rms_optimum):
     assert at_base["objective"] == pytest.approx(r.objective, rel=1e-8)
     with pytest.raises(InputError, match="name must be one of"):
         sweep_parameter(hp, r, "span", [1.0])
+
+
+def test_the_split_natural_frequency_sweep_is_one_continuation(rms_optimum):
+    """The re-optimised ω₁ sweep runs its two directions in two processes: the same rows as one
+    continuation (flapopt.ocp.sweep) through the whole grid, for any number of workers."""
+    from flapopt.ocp import sweep
+
+    hp, r = rms_optimum
+    grid = np.geomspace(60.0, 120.0, 7)
+    one = sweep(hp.nlp, "natural_frequency", 2 * math.pi * grid, start=r, how="fix", parameters=r.parameters,
+                ok=lambda x: x.converged)
+    for workers in (1, 2):
+        rows = sweep_natural_frequency(hp, r, grid, workers=workers)
+        assert [x["natural_frequency_hz"] for x in rows] == pytest.approx(grid, rel=1e-12)
+        assert [x["objective"] for x in rows] == pytest.approx([s.objective for s in one], rel=1e-10)
+        assert [x["iterations"] for x in rows] == [s.iterations for s in one]
 
 
 def test_free_periodic_kinematics_beat_the_harmonic_optimum(rms_optimum):

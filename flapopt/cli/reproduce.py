@@ -1,9 +1,14 @@
 """``flapopt reproduce``: run the seed reproductions and write results/reproduction/.
 
     flapopt reproduce [--only NAME[,NAME...]] [--fast] [--out DIR] [--no-figures] [--json] [--list]
+                      [--progress | --no-progress] [--workers N]
 
 Writes ``REPRODUCTION.md`` (one table, a row per seed claim), ``reproduction.json`` and the
-figures. ``--json`` prints the table rows as JSON on stdout (the progress bar goes to stderr).
+figures. ``--json`` prints the table rows as JSON on stdout (progress bars only ever go to stderr, and
+only when stderr is a terminal, ``--progress`` or ``FLAPOPT_PROGRESS=1``). The report is written
+at the start and after every study: a run interrupted or killed at any point leaves a
+``REPRODUCTION.md`` that marks the studies not finished. The studies run ``--workers`` at a time
+in forked processes (default: the machine's cores), the long ones first; the rows do not depend on it.
 Exit status 0 when every selected study ran (``skipped`` studies, e.g. a module not yet in the
 tree, do not fail the run), 1 when one failed, 2 on bad input. ``--out`` is created (with its
 parents) and checked for writing before any study runs: a file, a path under a file or a
@@ -17,7 +22,6 @@ import argparse
 import json
 import math
 import pathlib
-import sys
 
 from flapopt.cli._script import figures_flag
 from flapopt.errors import InputError, check_output_dir, naming_path
@@ -36,6 +40,12 @@ def register(sub) -> None:
     figures_flag(p, "skip the figures", aliases=("--no-plots",))
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.add_argument("--list", action="store_true", help="list the studies and exit")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bars on stderr (default: only when stderr is a terminal; FLAPOPT_PROGRESS=1/0 "
+                        "forces them on/off)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="studies run at a time, each in its own process (default: the machine's cores, "
+                        "FLAPOPT_WORKERS; 1: one after the other); the results do not depend on it")
     p.set_defaults(handler=run)
 
 
@@ -69,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.list:  # options that would do nothing with --list are refused, not silently dropped
         idle = [o for o, given in (("--only", args.only), ("--fast", args.fast), ("--out", args.out is not None),
-                                   ("--no-figures", args.no_figures)) if given]
+                                   ("--no-figures", args.no_figures), ("--workers", args.workers is not None),
+                                   ("--progress", args.progress is not None)) if given]
         if idle:
             raise InputError(f"--list only lists the studies; {', '.join(idle)} would do nothing with it")
         if args.json:
@@ -79,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
                 print(f"{k:18s} {title}")
         return 0
     names = _names(args.only)
+    if args.workers is not None and not 1 <= args.workers <= 64:
+        raise InputError(f"--workers must be an integer in 1..64, got {args.workers}")
     if args.out is None:
         args.out = DEFAULT_OUT
     if not args.out.strip():
@@ -86,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_dir("--out", pathlib.Path(args.out))  # before any study runs: a typo costs nothing
     ctx = Context(fast=args.fast, out=out, figures=not args.no_figures)
     with naming_path(out):  # a full disk while writing the report: one line naming --out, exit 1
-        results = run_studies(names, ctx, progress=sys.stderr.isatty() or not args.json)
+        results = run_studies(names, ctx, progress=args.progress, workers=args.workers, report=True)
         md = write_report(results, ctx)
     if args.json:  # strict JSON: a value a study could not compute is null (the table's "n/a"), never NaN
         print(json.dumps(_json_safe(table(results)), indent=1, default=float, allow_nan=False))

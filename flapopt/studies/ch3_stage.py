@@ -35,6 +35,7 @@ from flapopt.analysis.simulate import integrate, periodic_steady_state
 from flapopt.model.kinematics import Harmonic, Kinematics
 from flapopt.model.wing import MassProperties, ModalData, Wing
 from flapopt.model.wing_model import WingModel
+from flapopt.progress import progress
 
 TABLE_3_2 = {"youngs_modulus": 68.9e9, "poisson_ratio": 0.33, "density": 2700.0, "chord": 0.038,
              "span": 0.114, "thickness": 0.42e-3}
@@ -217,7 +218,7 @@ def run(fast: bool = False) -> dict:
     pred = StagePredictor(mesh_size=h)
     out = {"fe_hz": r.natural_frequency_hz[:2].tolist(), "fe_labels": list(r.labels[:2]),
            "gravity_60deg_ue": gravity_static_strain(60.0, mesh_size=h), "sweeps": {}, "sweeps_seed_method": {}}
-    for name in SWEEPS:
+    for name in progress(SWEEPS, "ch3 stage sweeps", unit="sweep"):
         out["sweeps"][name] = pred.sweep(name, n)
         if not name.startswith("split"):
             out["sweeps_seed_method"][name] = pred.sweep(name, n, method="seed")

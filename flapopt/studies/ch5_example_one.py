@@ -35,6 +35,7 @@ from flapopt.model.kinematics import Constant, Harmonic, Kinematics
 from flapopt.model.presets import G_MM2, TABLE_5_1_A1, hawkmoth_ch5
 from flapopt.model.wing import MassProperties
 from flapopt.model.wing_model import WingModel
+from flapopt.progress import progress
 
 ALPHA0 = math.radians(10.0)
 """α₀ = 10° (§5.2.2), rad."""
@@ -201,7 +202,7 @@ def sweep(phis, *, alpha0: float = ALPHA0, damping: str | None = None, zeta: flo
     out["rms_rigid"] = rms(rig)
     for m in ("avg", "pert", "numeric"):
         out["rms"][m] = {"exact": [], "truncated": []}
-    for phi in phis:
+    for phi in progress(phis, "ch5 Example One: Φ sweep", unit="point"):
         for m, fn in (("avg", q_time_averaged), ("pert", q_perturbation)):
             with np.errstate(divide="ignore", invalid="ignore"):
                 p = powers(tau, fn(tau, phi, alpha0), alpha0)
@@ -335,7 +336,7 @@ def run(fast: bool = False) -> dict:
              "zeta_natural_no_damping_power": {"damping": "natural", "include_damping_power": False}}
     lo_grid = np.linspace(0.05, 0.6, 12)
     hi_grid = np.linspace(2.9, 3.05, 16)
-    for name, kw in specs.items():
+    for name, kw in progress(specs.items(), "ch5 Example One: damping variants", total=len(specs), unit="variant"):
         f = rms_function("numeric", "exact", **kw)
         vals_lo = [f(p) for p in lo_grid]
         i = int(np.nanargmin(vals_lo))

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import pathlib
 import time
 from collections.abc import Callable
@@ -438,8 +439,9 @@ def study_hover(ctx: Context) -> list[Row]:
     from flapopt.design.hover import HoverProblem, HoverSpec, summarise
     from flapopt.design.hover_search import global_search
 
+    # fast: interpreted kernels (no compiler run for a handful of solves; the same NLP, docs/performance.md)
     hp = HoverProblem(spec=HoverSpec(), intervals=20 if ctx.fast else 40, degree=3,
-                      ipopt_options={"ipopt.max_iter": 150})
+                      ipopt_options={"ipopt.max_iter": 150}, kernels="interpreted" if ctx.fast else None)
     search = global_search(hp, starts=2 if ctx.fast else 6, seed=0)
     if search.best is None:
         return [Row("hover", "Table 5.2 optimum", "found", "no stable optimum",
@@ -652,32 +654,89 @@ STUDIES: dict[str, tuple[str, StudyFn]] = {
 @dataclasses.dataclass
 class StudyResult:
     name: str
-    status: str  # ok, skipped, failed
+    status: str  # ok, skipped, failed; "not finished" in a partial report
     seconds: float
     rows: list
     message: str = ""
 
 
-def run_studies(names, ctx: Context, *, progress: bool = True) -> list[StudyResult]:
-    """Run the named studies in order; an unavailable module (ImportError) is ``skipped``, an
-    exception ``failed`` (with the message), and the remaining studies still run."""
-    from tqdm import tqdm
+NOT_FINISHED = "not finished"
+LONGEST_FIRST = ("scale", "ch3_stage", "ch5_example_one", "ch2", "hover")
+"""Start order when the studies run in parallel: the long ones first, so that none is left running alone."""
+
+
+def run_one(name: str, ctx: Context) -> StudyResult:
+    """One study; an unavailable module (ImportError) is ``skipped``, an exception ``failed`` (with the message)."""
+    t0 = time.perf_counter()
+    try:
+        rows = STUDIES[name][1](ctx)
+        return StudyResult(name, "ok", time.perf_counter() - t0, rows)
+    except ImportError as exc:
+        return StudyResult(name, "skipped", time.perf_counter() - t0, [], f"not available: {exc}")
+    except Exception as exc:  # noqa: BLE001 - one study's failure must not stop the report
+        return StudyResult(name, "failed", time.perf_counter() - t0, [], f"{type(exc).__name__}: {exc}")
+
+
+def run_studies(names, ctx: Context, *, progress: bool | None = None, workers: int | None = None,
+                report: bool = False) -> list[StudyResult]:
+    """Run the named studies; a failing or unavailable one is reported in its result, the others still run.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Keys of :data:`STUDIES`; the results come back in this order.
+    ctx : Context
+    progress : bool, optional
+        A bar on stderr (one step per study); None: :func:`flapopt.progress.enabled` (on for a terminal,
+        ``FLAPOPT_PROGRESS``).
+    workers : int, optional
+        Studies at a time, each in a forked process (:mod:`flapopt.studies.runner`; long ones first);
+        default :func:`flapopt.ocp.parallel.default_workers`, 1: one after the other in this process.
+        The rows are the same for any value.
+    report : bool
+        Keep ``REPRODUCTION.md`` / ``reproduction.json`` current: written at the start (every study
+        ``not finished``) and after each study, so that a run killed at any point leaves a report
+        of what finished; an interrupted run (Ctrl-C, SIGTERM) writes it before re-raising.
+    """
+    from flapopt.ocp.parallel import default_workers
+    from flapopt.progress import progress as bar
+    from flapopt.studies.runner import run_forked
 
     ctx.out.mkdir(parents=True, exist_ok=True)
-    out = []
-    bar = tqdm(list(names), desc="reproduce", unit="study", disable=not progress)
-    for name in bar:
-        bar.set_postfix_str(name)
-        t0 = time.perf_counter()
+    names = list(names)
+    workers = default_workers() if workers is None else max(1, int(workers))
+    order = sorted(names, key=lambda n: LONGEST_FIRST.index(n) if n in LONGEST_FIRST else len(LONGEST_FIRST)) \
+        if workers > 1 else names
+    done: dict[str, StudyResult] = {}
+
+    def current() -> list[StudyResult]:
+        return [done.get(n) or StudyResult(n, NOT_FINISHED, 0.0, [], "the run ended before this study finished")
+                for n in names]
+
+    if report:
+        write_report(current(), ctx)
+    running: list[str] = []
+    with bar(total=len(names), desc="reproduce", unit="study", enabled=progress) as b:
+        def started(i):
+            running.append(order[i])
+            b.set_postfix_str("running " + ", ".join(running))
+
+        def finished(i, res):
+            done[order[i]] = res
+            running.remove(order[i])
+            b.set_postfix_str("running " + ", ".join(running) if running else f"{order[i]} {res.status}")
+            b.update(1)
+            if report:
+                write_report(current(), ctx)
+
         try:
-            rows = STUDIES[name][1](ctx)
-            res = StudyResult(name, "ok", time.perf_counter() - t0, rows)
-        except ImportError as exc:
-            res = StudyResult(name, "skipped", time.perf_counter() - t0, [], f"not available: {exc}")
-        except Exception as exc:  # noqa: BLE001 - one study's failure must not stop the report
-            res = StudyResult(name, "failed", time.perf_counter() - t0, [], f"{type(exc).__name__}: {exc}")
-        out.append(res)
-    return out
+            run_forked([lambda n=n: run_one(n, ctx) for n in order], workers=workers, on_done=finished,
+                       on_start=started)
+        except BaseException:
+            if report:
+                write_report(current(), ctx)
+            raise
+    return current()
 
 
 def table(results: list[StudyResult]) -> list[dict]:
@@ -691,13 +750,16 @@ def write_report(results: list[StudyResult], ctx: Context) -> pathlib.Path:
     for res in results:
         for r in res.rows:
             counts[r.status] = counts.get(r.status, 0) + 1
+    open_ = [r.name for r in results if r.status == NOT_FINISHED]
     lines = ["# flapopt reproduction of the seed", "",
              f"Generated by `flapopt reproduce{' --fast' if ctx.fast else ''}`. One row per seed claim; "
              "`difference` = flapopt − seed for numbers. The verdict comes from the row's test: a tolerance on "
              "a seed number (agrees if |Δ| is within it), a computed predicate for a qualitative claim, "
              "`info` where the seed gives nothing to compare. Expected verdicts and details: "
              "`docs/reproduction.md`.", "",
-             "Verdicts: " + ", ".join(f"{counts[k]} {k}" for k in sorted(counts)) + ".", "",
+             "Verdicts: " + (", ".join(f"{counts[k]} {k}" for k in sorted(counts)) or "none yet") + ".", "",
+             *([f"**Partial report**: {len(results) - len(open_)} of {len(results)} studies finished; not finished: "
+                f"{', '.join(open_)} (the run was interrupted or killed, or is still running).", ""] if open_ else []),
              "| study | quantity | seed | flapopt | difference | test | why this test | verdict | explanation |",
              "|---|---|---|---|---|---|---|---|---|"]
     for res in results:
@@ -719,10 +781,17 @@ def write_report(results: list[StudyResult], ctx: Context) -> pathlib.Path:
               f"Ipopt {prov['ipopt']}; `{' '.join(prov['command'])}`, {prov['start_time']} to {prov['end_time']}, "
               f"{prov['cpu_count']} CPUs."]
     md = ctx.out / "REPRODUCTION.md"
-    md.write_text("\n".join(lines) + "\n")
-    (ctx.out / "reproduction.json").write_text(json.dumps(
-        {"provenance": prov, "fast": ctx.fast,
+    _atomic_write(md, "\n".join(lines) + "\n")
+    _atomic_write(ctx.out / "reproduction.json", json.dumps(
+        {"provenance": prov, "fast": ctx.fast, "complete": not open_,
          "studies": [{"name": r.name, "status": r.status, "seconds": r.seconds,
                                         "message": r.message} for r in results], "rows": table(results)},
         indent=1, default=float))
     return md
+
+
+def _atomic_write(path: pathlib.Path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all (the report is rewritten while studies run)."""
+    part = path.with_name(f".{path.name}.{os.getpid()}.part")
+    part.write_text(text)
+    os.replace(part, path)

@@ -56,15 +56,18 @@ def _row(res, p_rigid: float) -> dict:
     return out
 
 
-def run(fast: bool = False) -> dict:
-    """Per insect: the rigid, abstract and buildable optima (see the module notes).
+KERNELS = "interpreted"
+"""How the study's NLPs are evaluated (``flapopt.ocp.kernels``). Every problem here has a kernel of its
+own (each insect, each design kind, each refined box) that compiled kernels would pay ``cc`` for
+before its first solve; the study solves each problem 3–100 times. Measured on one insect (the
+hawkmoth, ``--fast``, one process, 2026-12-20 under a load of ~9 on 2 cores): compiling the abstract
+problem's kernel took 108 s, all 31 solves of the insect together 20 s. Interpreted kernels are
+about 3× slower per solve and compile nothing; both evaluate the same NLP (same variables, rows and
+scaling, ``docs/performance.md``), so the optima agree to round-off."""
 
-    Returns
-    -------
-    dict insect -> {"rigid", "abstract", "buildable": dict of numbers (``power_rms_W`` W, ``saving``,
-    ``compliance_ratio``, ``frequency_ratio`` ω/ω₁, ``natural_frequencies_hz``, ``wing_mass_ratio``, ...),
-    "inertial_to_aero": RMS inertial / RMS aerodynamic power of the rigid wing at its optimum, "span_m"}
-    """
+
+def insect(name: str, fast: bool = False) -> dict:
+    """The rigid, abstract and buildable optima of one insect (one entry of :func:`run`)."""
     import numpy as np
 
     from flapopt.design.wing_design import DesignSpec, WingDesignProblem
@@ -72,30 +75,54 @@ def run(fast: bool = False) -> dict:
     from flapopt.model.presets import preset_definition
 
     cfg = settings(fast)
-    out = {}
-    for name in INSECTS:
-        defn = preset_definition(name)
-        h = _mesh(defn, cfg["mesh_divisions"])
-        spec = DesignSpec()
-        rigid = search(WingDesignProblem(defn, design="rigid", spec=spec, intervals=cfg["intervals"]), levels=1,
-                       n_times=cfg["n_times"], kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_abstract"]])
-        p_rigid = rigid.summary["power_rms_W"]
-        abstract = search(WingDesignProblem(defn, design="stiffness", spec=spec, intervals=cfg["intervals"],
-                                            mesh_size=h), levels=cfg["levels_abstract"], n_times=cfg["n_times"],
-                          kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_abstract"]],
-                          branch_points=cfg["branch_points"])
-        build = search(WingDesignProblem(defn, MATERIALS, spec=spec, intervals=cfg["search_intervals"], mesh_size=h,
-                                         map_options=cfg["map_options"]),
-                       levels=cfg["levels_buildable"],
-                       kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_buildable"]],
-                       refine=cfg["refine"], refine_intervals=cfg["intervals"], n_times=cfg["n_times"])
-        # how much of the rigid wing's power is inertial (the conjecture's mechanism)
-        pb, sol = rigid.problem, rigid.best
-        r = pb.recheck(sol, n_times=cfg["n_times"])["wingbeat"].series
-        p_in = np.asarray(r["p_rigid"]) + np.asarray(r["p_elastic"])
-        p_aero = np.asarray(r["p_aero"])
-        out[name] = {"label": LABELS[name], "span_m": defn.planform.span, "frequency_hz": defn.flier.frequency,
-                     "rigid": _row(rigid, p_rigid) | {"saving": 0.0},
-                     "abstract": _row(abstract, p_rigid), "buildable": _row(build, p_rigid),
-                     "inertial_to_aero": float(math.sqrt(np.mean(p_in**2) / np.mean(p_aero**2)))}
-    return out
+    defn = preset_definition(name)
+    h = _mesh(defn, cfg["mesh_divisions"])
+    spec = DesignSpec()
+    rigid = search(WingDesignProblem(defn, design="rigid", spec=spec, intervals=cfg["intervals"],
+                                     kernels=KERNELS), levels=1,
+                   n_times=cfg["n_times"], kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_abstract"]])
+    p_rigid = rigid.summary["power_rms_W"]
+    abstract = search(WingDesignProblem(defn, design="stiffness", spec=spec, intervals=cfg["intervals"],
+                                        mesh_size=h, kernels=KERNELS), levels=cfg["levels_abstract"],
+                      n_times=cfg["n_times"], kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_abstract"]],
+                      branch_points=cfg["branch_points"])
+    build = search(WingDesignProblem(defn, MATERIALS, spec=spec, intervals=cfg["search_intervals"], mesh_size=h,
+                                     map_options=cfg["map_options"], kernels=KERNELS),
+                   levels=cfg["levels_buildable"],
+                   kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_buildable"]],
+                   refine=cfg["refine"], refine_intervals=cfg["intervals"], n_times=cfg["n_times"])
+    # how much of the rigid wing's power is inertial (the conjecture's mechanism)
+    pb, sol = rigid.problem, rigid.best
+    r = pb.recheck(sol, n_times=cfg["n_times"])["wingbeat"].series
+    p_in = np.asarray(r["p_rigid"]) + np.asarray(r["p_elastic"])
+    p_aero = np.asarray(r["p_aero"])
+    return {"label": LABELS[name], "span_m": defn.planform.span, "frequency_hz": defn.flier.frequency,
+            "rigid": _row(rigid, p_rigid) | {"saving": 0.0},
+            "abstract": _row(abstract, p_rigid), "buildable": _row(build, p_rigid),
+            "inertial_to_aero": float(math.sqrt(np.mean(p_in**2) / np.mean(p_aero**2)))}
+
+
+def run(fast: bool = False, *, workers: int | None = None, progress: bool | None = None) -> dict:
+    """Per insect: the rigid, abstract and buildable optima (see the module notes).
+
+    The insects are independent: with more than one core (``workers``, default
+    :func:`flapopt.ocp.parallel.default_workers`) each runs in a forked process of its own, all at
+    once (three processes on two cores still overlap one's compiler with another's solves); the
+    numbers are the same for any ``workers``.
+
+    Returns
+    -------
+    dict insect -> {"rigid", "abstract", "buildable": dict of numbers (``power_rms_W`` W, ``saving``,
+    ``compliance_ratio``, ``frequency_ratio`` ω/ω₁, ``natural_frequencies_hz``, ``wing_mass_ratio``, ...),
+    "inertial_to_aero": RMS inertial / RMS aerodynamic power of the rigid wing at its optimum, "span_m"}
+    """
+    from flapopt.ocp.parallel import default_workers
+    from flapopt.progress import progress as bar
+    from flapopt.studies.runner import run_forked
+
+    workers = default_workers() if workers is None else max(1, int(workers))
+    procs = len(INSECTS) if workers > 1 else 1
+    with bar(total=len(INSECTS), desc="scale study", unit="insect", enabled=progress) as b:
+        res = run_forked([lambda n=n: insect(n, fast) for n in INSECTS], workers=procs,
+                         on_done=lambda i, _: b.update(1))
+    return dict(zip(INSECTS, res, strict=True))
