@@ -57,7 +57,9 @@ def _le_moth():
 
 @pytest.fixture(scope="module")
 def passive():
-    pp = PassivePitchProblem(_le_moth(), PassivePitchSpec(), ipopt_options={"ipopt.max_iter": 300})
+    # the start of the co-designs; its stability is not under test here (on the leading edge the Floquet
+    # constraint is inactive at this optimum), so it is solved without the constraint's dense rows
+    pp = PassivePitchProblem(_le_moth(), PassivePitchSpec(stability_margin=None), ipopt_options={"ipopt.max_iter": 300})
     sol = pp.solve(pp.start(roll_amplitude=math.radians(50), pitch_amplitude=math.radians(65), pitch_phase=1.6,
                             natural_frequency=2 * math.pi * 84.6))
     assert sol.success
@@ -80,6 +82,24 @@ def test_linear_actuator_codesign_is_a_stable_hover_and_its_elasticity_saves_pow
     assert s["voltage_max_V"] <= ap.spec.linear.voltage_max * (1 + 1e-6)
     assert s["stroke_max_m"] <= ap.spec.linear.stroke_max * (1 + 1e-4)
     assert all(isinstance(a, str) for a in s["active_bounds"])
+    # the resonance of the coupled system (roll, pitch, mode; air linearised on the orbit) against an
+    # independent central-difference Jacobian averaged over the same orbit
+    f, _, names, scale = ap.ode(sol)
+    o = ap.ocp
+    t = float(sol.value(o.at_t0(o.t))) + np.arange(128) * sol.T / 128
+    X = np.concatenate([np.asarray(sol.sample(nm, t)[1], float).reshape(128, -1) for nm in names], axis=1)
+    A = np.zeros((len(names), len(names)))
+    for tk, xk in zip(t, X, strict=True):
+        for j in range(len(names)):
+            h = 1e-6 * scale[j]
+            e = np.zeros(len(names))
+            e[j] = h
+            A[:, j] += (np.asarray(f(tk, xk + e)).ravel() - np.asarray(f(tk, xk - e)).ravel()) / (2 * h)
+    lam = np.linalg.eigvals(A / 128)
+    fd = sorted(abs(x) / 2 / math.pi for x in lam if x.imag > 0)
+    assert [m["natural_frequency_hz"] for m in s["coupled_modes"]] == pytest.approx(fd, rel=1e-5)
+    # the pitch rotation, added mass and the mode load the roll axis: below the roll-axis-alone estimate
+    assert s["roll_natural_frequency_coupled_hz"] < s["roll_natural_frequency_hz"]
 
 
 def test_dc_motor_codesign_tunes_the_drive_train_to_resonance(passive):

@@ -62,9 +62,15 @@ class ActuatorSpec(PassivePitchSpec):
         K of the voltage waveform (1..10).
     objective : str or None
         None: ``"drive_rms"`` (linear), ``"electrical_mean"`` (DC).
+    stability_margin : float or None
+        As :class:`PassivePitchSpec`, but None by default: the co-design's Floquet stability is a verdict of
+        the re-check, not a constraint.
     """
 
     kind: str = "linear"
+    # stability is checked after the solve (the time-domain re-check), not constrained: with the Floquet rows
+    # the DC co-design from the passive optimum ends in Ipopt's restoration phase (measured 2026-12-20)
+    stability_margin: float | None = None
     linear: LinearActuator = LinearActuator()
     motor: DCMotor | None = None
     harmonics: int = 3
@@ -132,8 +138,11 @@ class ActuatorCodesignProblem(ArticulatedHover):
         if s.kind == "linear":
             act = s.linear
             V = self._voltage(ocp, f, act.voltage_max)
-            k = ocp.variable("actuator_stiffness", unit="N/m", bounds=act.stiffness_bounds, scale=1e3, guess=5e3)
-            T = ocp.variable("transmission", unit="rad/m", bounds=act.transmission_bounds, scale=3e3, guess=3e3)
+            sc = self.scales  # per flier (flapopt.design.scales); the hawkmoth's are 1e3 N/m and 3e3 rad/m
+            k = ocp.variable("actuator_stiffness", unit="N/m", bounds=act.stiffness_bounds,
+                             scale=sc.actuator_stiffness, guess=5.0 * sc.actuator_stiffness)
+            T = ocp.variable("transmission", unit="rad/m", bounds=act.transmission_bounds, scale=sc.transmission,
+                             guess=sc.transmission)
             el = linear_actuator_joint(k, act.mass, act.damping, T, act.force_per_volt * V)
             ocp.subject_to(alpha - T * act.stroke_max <= 0, name="stroke <= max")
             ocp.subject_to(-alpha - T * act.stroke_max <= 0, name="-stroke <= max")
@@ -143,7 +152,8 @@ class ActuatorCodesignProblem(ArticulatedHover):
             m = s.motor
             V = self._voltage(ocp, f, m.voltage_max)
             N = ocp.variable("gear_ratio", bounds=m.gear_ratio_bounds, guess=1.0)
-            ks = ocp.variable("spring_stiffness", unit="N·m/rad", bounds=m.spring_bounds, scale=1e-2, guess=1e-2)
+            ks = ocp.variable("spring_stiffness", unit="N·m/rad", bounds=m.spring_bounds,
+                              scale=self.scales.spring_stiffness, guess=self.scales.spring_stiffness)
             i = ocp.state("current", unit="A", bounds=(-m.current_max, m.current_max))
             el = dc_motor_joint(m, N, i, ks, roll_rate=rate)
             ocp.output("gear_loss", gear_loss(m, N * m.torque_constant * i * rate), unit="W")
@@ -208,7 +218,29 @@ class ActuatorCodesignProblem(ArticulatedHover):
             out["electrical_power_mean_W"] = out["actuator_power_mean_W"]
             K, J = P["spring_stiffness"], (m.rotor_inertia + m.gear_inertia) * P["gear_ratio"] ** 2
         out["roll_natural_frequency_hz"] = math.sqrt(K / (I_roll + J)) / 2 / math.pi
+        out.update(self.coupled_resonance(sol))
         return out
+
+    def coupled_resonance(self, sol: Solution, n_times: int = 128) -> dict:
+        """Natural frequencies of the coupled system linearised on the orbit (:mod:`flapopt.analysis.resonance`).
+
+        ``roll_natural_frequency_hz`` above is √(K / (I_xx + J)): the roll axis alone. The averaged Jacobian of
+        the whole ODE (roll, pitch, modes, current; aerodynamic damping and added mass linearised on the orbit)
+        couples it to the pitch rotation and the mode. Returns ``coupled_modes`` (each: natural and damped
+        frequency in Hz, damping ratio, participation by state) and ``roll_natural_frequency_coupled_hz``: the
+        mode whose eigenvector moves the roll angle most (scaled states); NaN if the system has no oscillatory
+        mode.
+        """
+        from flapopt.analysis.resonance import averaged_jacobian, oscillatory_modes
+
+        f, _, names, scale = self.ode(sol)
+        o = self.ocp
+        t = float(sol.value(o.at_t0(o.t))) + np.arange(n_times) * sol.T / n_times
+        X = np.concatenate([np.asarray(sol.sample(nm, t)[1], float).reshape(n_times, -1) for nm in names], axis=1)
+        modes = oscillatory_modes(averaged_jacobian(f, t, X), names, scale)
+        roll = max(modes, key=lambda m: m["participation"].get("roll", 0.0), default=None)
+        return {"coupled_modes": modes,
+                "roll_natural_frequency_coupled_hz": roll["natural_frequency_hz"] if roll else math.nan}
 
     # -- starts ------------------------------------------------------------------------------------
     def start_from(self, passive: Solution, passive_problem: PassivePitchProblem, *, transmission: float = 2666.0,
