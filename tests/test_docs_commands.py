@@ -26,9 +26,9 @@ VENV = ROOT / ".venv" / "bin"
 STARTS = ("flapopt ", "python problems/", ".venv/bin/")
 
 LONG = {
-    r"flapopt reproduce( --json)?$": "the full reproduction takes about 7 minutes",
-    r"reproduce --fast": "the fast reproduction takes about a minute",
-    r"problems/passive_pitch\.py": "the passive-pitch study takes about a minute",
+    r"flapopt reproduce( --json)?$": "the full reproduction is long (docs/performance.md, Study speed)",
+    r"reproduce --fast": "the fast reproduction takes minutes (docs/performance.md)",
+    r"problems/passive_pitch\.py": "the passive-pitch study takes minutes (constrained solves)",
     r"problems/actuator_codesign\.py": "the actuator co-design takes about a minute and a half",
     r"stage design": "the two-axis stage design takes about 15 s",
     r"--dask-local": "starting a Dask cluster takes longer than the batch it runs",
