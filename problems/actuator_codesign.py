@@ -6,7 +6,8 @@
 Table 5.1 hawkmoth wing with its pitch axis on the root leading edge, passive pitch hinge, elastic wing.
 Linear actuator: transmission T, stiffness k_a, the voltage harmonics, hinge and ω₁ for minimum RMS drive
 power (mechanical: Θ V δ̇, see flapopt.design.actuator_codesign). DC motor (flapopt.stage parameters,
-RE 30 + EPOS2): gear ratio N, parallel spring k_s, voltage, hinge and ω₁ for minimum mean electrical power.
+RE 30 + EPOS2, direct drive: N = 1 fixed, the stage's own): parallel spring k_s, voltage, hinge and ω₁ for
+minimum mean electrical power.
 Continuation sweeps (flapopt.ocp.sweep) of power vs T and vs k_a, with the resonances marked. The
 headline (top-level keys) is the linear-actuator optimum; ``dc_motor`` holds the DC one.
 

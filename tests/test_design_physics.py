@@ -77,7 +77,7 @@ def test_gear_loss_is_non_negative_along_a_geared_dc_optimum_and_closes_the_ener
     from flapopt.design.passive_pitch import summarise
 
     moth, pp, ps = le_passive
-    motor = dc_motor_from_stage(gear_efficiency=0.8)
+    motor = dc_motor_from_stage(gear_efficiency=0.8, gear_ratio_bounds=(0.05, 50.0))  # a gear to design
     ap = ActuatorCodesignProblem(moth(), ActuatorSpec(kind="dc", motor=motor), ipopt_options={"ipopt.max_iter": 500})
     sol = ap.solve(ap.start_from(ps, pp))
     assert sol.success, sol.reasons

@@ -11,7 +11,8 @@ origin); pitch is the passive hinge of :mod:`flapopt.design.passive_pitch`. Prob
                |V| ≤ V_max;  linear: |δ| = |α| / T ≤ δ_max;  DC: |i| ≤ i_max, RMS i ≤ i_cont
     over       the voltage harmonics, k_h, c_h, β_r, ω₁ and
                linear: actuator stiffness k_a (N/m), transmission T (rad/m);
-               DC: gear ratio N, parallel spring k_s (N·m/rad)
+               DC: parallel spring k_s (N·m/rad), and the gear ratio N only when the motor has a gear to
+               choose (``DCMotor.gear_ratio_bounds``; else N = ``DCMotor.gear_ratio``, the hardware's)
 
 ``objective``: ``"drive_rms"`` — RMS of the actuator's drive power (linear: Θ V δ̇, the electrical power
 net of the capacitive reactive term, i.e. *mechanical*; DC: the electrical power V i, copper loss
@@ -47,6 +48,8 @@ KINDS = ("linear", "dc")
 MEASURES = {"drive_rms": ("drive", "rms"), "electrical_mean": ("drive", "mean"), "wing_rms": ("wing", "rms")}
 """The actuator's objectives: (which power, its measure in the registry :data:`flapopt.design.skeleton.OBJECTIVES`)."""
 OBJECTIVES = tuple(MEASURES)
+ROLL_SHARE = 0.05
+"""Smallest share of roll (angle + rate) in a scaled eigenvector for the mode to count as a roll resonance."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,7 +154,10 @@ class ActuatorCodesignProblem(ArticulatedHover):
         else:
             m = s.motor
             V = self._voltage(ocp, f, m.voltage_max)
-            N = ocp.variable("gear_ratio", bounds=m.gear_ratio_bounds, guess=1.0)
+            if m.gear_ratio_bounds is None:  # the hardware's ratio: no gear to design
+                N = ocp.parameter("gear_ratio", value=m.gear_ratio, bounds=(1e-6, 1e6))
+            else:
+                N = ocp.variable("gear_ratio", bounds=m.gear_ratio_bounds, guess=m.gear_ratio)
             ks = ocp.variable("spring_stiffness", unit="N·m/rad", bounds=m.spring_bounds,
                               scale=self.scales.spring_stiffness, guess=self.scales.spring_stiffness)
             i = ocp.state("current", unit="A", bounds=(-m.current_max, m.current_max))
@@ -216,7 +222,8 @@ class ActuatorCodesignProblem(ArticulatedHover):
             _, loss = sol.sample("gear_loss", t)
             out["gear_loss_mean_W"], out["gear_loss_min_W"] = float(np.mean(loss)), float(np.min(loss))
             out["electrical_power_mean_W"] = out["actuator_power_mean_W"]
-            K, J = P["spring_stiffness"], (m.rotor_inertia + m.gear_inertia) * P["gear_ratio"] ** 2
+            N = P["gear_ratio"] if "gear_ratio" in P else sol.parameters["gear_ratio"]
+            K, J = P["spring_stiffness"], (m.rotor_inertia + m.gear_inertia) * N**2
         out["roll_natural_frequency_hz"] = math.sqrt(K / (I_roll + J)) / 2 / math.pi
         out.update(self.coupled_resonance(sol))
         return out
@@ -227,9 +234,9 @@ class ActuatorCodesignProblem(ArticulatedHover):
         ``roll_natural_frequency_hz`` above is √(K / (I_xx + J)): the roll axis alone. The averaged Jacobian of
         the whole ODE (roll, pitch, modes, current; aerodynamic damping and added mass linearised on the orbit)
         couples it to the pitch rotation and the mode. Returns ``coupled_modes`` (each: natural and damped
-        frequency in Hz, damping ratio, participation by state) and ``roll_natural_frequency_coupled_hz``: the
-        mode whose eigenvector moves the roll angle most (scaled states); NaN if the system has no oscillatory
-        mode.
+        frequency in Hz, damping ratio, participation by state) and ``roll_natural_frequency_coupled_hz``: of the
+        modes that move roll (:data:`ROLL_SHARE`), the one that moves the roll angle most (scaled states); None
+        when roll has no oscillatory mode (e.g. the DC drive's back-EMF damps it through: an overdamped roll).
         """
         from flapopt.analysis.resonance import averaged_jacobian, oscillatory_modes
 
@@ -238,13 +245,16 @@ class ActuatorCodesignProblem(ArticulatedHover):
         t = float(sol.value(o.at_t0(o.t))) + np.arange(n_times) * sol.T / n_times
         X = np.concatenate([np.asarray(sol.sample(nm, t)[1], float).reshape(n_times, -1) for nm in names], axis=1)
         modes = oscillatory_modes(averaged_jacobian(f, t, X), names, scale)
-        roll = max(modes, key=lambda m: m["participation"].get("roll", 0.0), default=None)
+        # a mode "of roll" moves roll measurably (angle + rate ≥ ROLL_SHARE of the scaled eigenvector)
+        rolls = [m for m in modes if m["participation"].get("roll", 0.0) + m["participation"].get("roll_rate", 0.0)
+                 >= ROLL_SHARE]
+        roll = max(rolls, key=lambda m: m["participation"]["roll"], default=None)
         return {"coupled_modes": modes,
-                "roll_natural_frequency_coupled_hz": roll["natural_frequency_hz"] if roll else math.nan}
+                "roll_natural_frequency_coupled_hz": roll["natural_frequency_hz"] if roll else None}
 
     # -- starts ------------------------------------------------------------------------------------
     def start_from(self, passive: Solution, passive_problem: PassivePitchProblem, *, transmission: float = 2666.0,
-                   gear_ratio: float = 1.0, stiffness: float | None = None, parameters: dict | None = None,
+                   gear_ratio: float | None = None, stiffness: float | None = None, parameters: dict | None = None,
                    iterations: int = 10) -> np.ndarray:
         """A start from a passive-pitch optimum (prescribed harmonic roll): the actuator's stiffness (or
         spring) is fitted to cancel the roll torque's in-phase part, the drive that reproduces that roll
@@ -271,6 +281,8 @@ class ActuatorCodesignProblem(ArticulatedHover):
             current = None
         else:
             m = s.motor
+            if gear_ratio is None or m.gear_ratio_bounds is None:  # a fixed ratio is the hardware's
+                gear_ratio = m.gear_ratio
             J, c = (m.rotor_inertia + m.gear_inertia) * gear_ratio**2, m.viscous_friction * gear_ratio**2
             K = -np.mean((tau + J * dda + c * da) * alpha) / np.mean(alpha**2) if stiffness is None else stiffness
             K = float(np.clip(K, *m.spring_bounds))
@@ -281,7 +293,7 @@ class ActuatorCodesignProblem(ArticulatedHover):
                 current = tau_g / (e * gear_ratio * m.torque_constant)
             di = _derivative(current, T)
             V = m.inductance * di + m.resistance * current + m.back_emf_constant * gear_ratio * da
-            statics = {"gear_ratio": gear_ratio, "spring_stiffness": K}
+            statics = {"spring_stiffness": K} | ({} if m.gear_ratio_bounds is None else {"gear_ratio": gear_ratio})
         Vh = np.fft.rfft(V) / M
         shift = np.angle(1j * Vh[1]) / w  # V₁ = A sin(ωt + φ), φ = ω·shift: the start runs shift later
         tt = np.arange(M) * T / M

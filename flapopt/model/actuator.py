@@ -116,7 +116,10 @@ class DCMotor:
     gear_efficiency : η, applied to the power flow through the gear in both directions (module docstring)
     gear_smoothing : w (W), the power over which the efficiency's direction switch is smoothed
     voltage_max, current_max, current_continuous : V, A (peak), A (RMS)
-    gear_ratio_bounds : design range of N = motor speed / wing speed
+    gear_ratio : N = motor speed / wing speed of the hardware (1: direct drive), used when the ratio is not
+        designed
+    gear_ratio_bounds : design range of N when the hardware has a gear to choose; None (default): N is fixed
+        at ``gear_ratio`` (a co-design may not invent a perfect massless gear the drive does not have)
     spring_bounds : design range of the parallel spring k_s (N·m/rad)
     """
 
@@ -132,7 +135,8 @@ class DCMotor:
     voltage_max: float = 24.0
     current_max: float = 10.0
     current_continuous: float = 5.0
-    gear_ratio_bounds: tuple[float, float] = (0.05, 50.0)
+    gear_ratio: float = 1.0
+    gear_ratio_bounds: tuple[float, float] | None = None
     spring_bounds: tuple[float, float] = (1e-6, 10.0)
     name: str = ""
     source: str = ""
@@ -146,7 +150,9 @@ class DCMotor:
         _positive("gear_smoothing", self.gear_smoothing)
         if not (isinstance(self.gear_efficiency, int | float) and 0 < self.gear_efficiency <= 1):
             raise InputError(f"gear_efficiency must lie in (0, 1], got {self.gear_efficiency!r}")
-        _range("gear_ratio_bounds", self.gear_ratio_bounds)
+        _positive("gear_ratio", self.gear_ratio)
+        if self.gear_ratio_bounds is not None:
+            _range("gear_ratio_bounds", self.gear_ratio_bounds)
         _range("spring_bounds", self.spring_bounds)
 
 
