@@ -9,8 +9,6 @@ both wings' angles relative to the body (roll, pitch, deviation; rad).
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import pathlib
 
@@ -18,7 +16,7 @@ import numpy as np
 
 from flapopt.model.free_flight import euler_from_quaternion
 from flapopt.plotting import label_axis, legend_if_any, pyplot, reference_line, save_figure
-from flapopt.provenance import comment_header
+from flapopt.plotting.hover import write_columns
 
 _AXES = ("x", "y", "z")
 
@@ -70,20 +68,10 @@ def orbit_columns(problem, sol, n_times: int = 400) -> dict:
 
 def write_orbit(path: pathlib.Path, columns: dict, *, provenance: dict | None = None,
                 option: str = "--out") -> pathlib.Path:
-    """CSV of :func:`orbit_columns`, the run's provenance as ``#`` lines first; written whole or not at all.
-
-    ``pandas.read_csv(path, comment="#")`` and :func:`flapopt.plotting.hover.read_trajectories` read it.
-    """
-    from flapopt.outputs import write_text_output
-
-    buf = io.StringIO(newline="")
-    buf.write(comment_header(provenance))
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for row in zip(*columns.values(), strict=True):
-        w.writerow([f"{v:.12g}" for v in row])
-    write_text_output(option, path, buf.getvalue())
-    return pathlib.Path(path)
+    """CSV of :func:`orbit_columns`, the run's provenance as ``#`` lines first; written whole or not at all
+    (:func:`flapopt.plotting.hover.write_columns`, 12 digits). ``pandas.read_csv(path, comment="#")`` and
+    :func:`flapopt.plotting.hover.read_trajectories` read it."""
+    return write_columns(path, columns, provenance=provenance, option=option, digits=12)
 
 
 def plot_orbit(path: pathlib.Path, columns: dict, *, title: str = "", option: str = "--out") -> str:

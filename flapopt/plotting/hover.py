@@ -84,15 +84,22 @@ def write_trajectories(path: pathlib.Path, el, rg, *, provenance: dict | None = 
     -------
     pathlib.Path
     """
+    return write_columns(path, trajectory_columns(el, rg), provenance=provenance, option=option)
+
+
+def write_columns(path: pathlib.Path, columns: dict, *, provenance: dict | None = None, option: str = "--out",
+                  digits: int = 10) -> pathlib.Path:
+    """A CSV of named columns (name -> array, all the same length), the run's provenance as ``#`` lines first
+    (:func:`flapopt.provenance.comment_header`), ``digits`` significant digits; written whole or not at all.
+    :func:`read_trajectories` reads it back."""
     from flapopt.outputs import write_text_output
 
-    cols = trajectory_columns(el, rg)
     buf = io.StringIO(newline="")
     buf.write(comment_header(provenance))
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(cols)
-    for row in zip(*cols.values(), strict=True):
-        w.writerow([f"{v:.10g}" for v in row])
+    w.writerow(columns)
+    for row in zip(*columns.values(), strict=True):
+        w.writerow([f"{v:.{digits}g}" for v in row])
     write_text_output(option, path, buf.getvalue())
     return pathlib.Path(path)
 
