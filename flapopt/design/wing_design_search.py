@@ -105,15 +105,35 @@ class DesignResult:
         return bool(self.best is not None and self.best.success)
 
 
-def design_grid(problem: WingDesignProblem, levels: int) -> list[dict]:
-    """Designs at the centres of ``levels`` equal log-cells per design variable (SI)."""
+STIFF_START_RATIO = 0.8
+"""The abstract ω₁ knob's starts (grid, random designs and branch) stay at ω₁ ≥ this × ω: softer orbits are
+unstable (the rule of :func:`flapopt.design.hover_search.global_search`); starts below it cost the most
+iterations and end infeasible or unstable (fruit fly, ``--fast`` scale study: the box centre 0.89 ω took 336 and
+400 iterations, both failed, 14.6 of the insect's 27 s)."""
+
+
+def start_box(problem: WingDesignProblem, parameters: dict | None = None) -> dict:
+    """The box the search's starts are drawn from (SI): the design box, with the natural frequency (the one-knob
+    problem) from :data:`STIFF_START_RATIO` × ω up; {name: (lower, upper)}."""
+    out = {}
+    for v in problem.source.variables:
+        lo = v.lower
+        if v.name == "natural_frequency":
+            f = (parameters or problem.parameters())["frequency_hz"]
+            lo = min(max(lo, STIFF_START_RATIO * 2 * math.pi * f), v.upper)
+        out[v.name] = (lo, v.upper)
+    return out
+
+
+def design_grid(problem: WingDesignProblem, levels: int, parameters: dict | None = None) -> list[dict]:
+    """Designs at the centres of ``levels`` equal log-cells per design variable of :func:`start_box` (SI)."""
     if isinstance(levels, bool) or int(levels) != levels or not 1 <= levels <= 12:
         raise InputError(f"levels must be an integer in 1..12, got {levels!r}")
-    var = problem.source.variables
+    box = start_box(problem, parameters)
     fr = (np.arange(levels) + 0.5) / levels
     pts = []
-    for combo in itertools.product(fr, repeat=len(var)):
-        pts.append({v.name: float(v.lower * (v.upper / v.lower) ** c) for v, c in zip(var, combo, strict=True)})
+    for combo in itertools.product(fr, repeat=len(box)):
+        pts.append({k: float(lo * (hi / lo) ** c) for (k, (lo, hi)), c in zip(box.items(), combo, strict=True)})
     return pts or [{}]
 
 
@@ -180,12 +200,12 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
     t0 = time.perf_counter()
     pars = problem.parameters(**(parameters or {}))
     kinematics = [dict(k) for k in kinematics]
-    grid = design_grid(problem, levels)
+    grid = design_grid(problem, levels, pars)
     if confirm is None or not problem.source.variables:
         tasks = [(dv, dict(k)) for dv in grid for k in kinematics]
     else:
         tasks = [(dv, dict(kinematics[i % len(kinematics)]))
-                 for i, dv in enumerate(random_designs(problem, len(grid) * len(kinematics), seed))]
+                 for i, dv in enumerate(random_designs(problem, len(grid) * len(kinematics), seed, pars))]
     planned = len(tasks)
     minimum = len(kinematics)
 
@@ -221,11 +241,11 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
                         problem, starts_planned=planned, confirm=confirm)
 
 
-def random_designs(problem: WingDesignProblem, count: int, seed: int) -> list[dict]:
-    """``count`` designs drawn log-uniformly in the problem's box (SI), reproducible for a seed."""
+def random_designs(problem: WingDesignProblem, count: int, seed: int, parameters: dict | None = None) -> list[dict]:
+    """``count`` designs drawn log-uniformly in :func:`start_box` (SI), reproducible for a seed."""
     rng = np.random.default_rng(seed)
-    var = problem.source.variables
-    return [{v.name: float(v.lower * (v.upper / v.lower) ** rng.uniform()) for v in var} for _ in range(count)]
+    box = start_box(problem, parameters)
+    return [{k: float(lo * (hi / lo) ** rng.uniform()) for k, (lo, hi) in box.items()} for _ in range(count)]
 
 
 def same_design(a: dict, b: dict, rtol: dict = SAME_DESIGN_RTOL) -> bool:
@@ -380,10 +400,8 @@ def _branch(problem: WingDesignProblem, pars: dict, kin: dict, points: int, max_
     """The one design variable fixed along a log grid from its upper end down (kinematics re-optimised,
     warm-started), then released from every stable local minimum of that curve."""
     v = problem.source.variables[0]
-    low = v.lower
-    if v.name == "natural_frequency":  # as global_search: from the stiff end down to 0.8 ω (softer orbits are unstable)
-        low = max(low, 0.8 * 2 * math.pi * pars["frequency_hz"])
-    grid = np.geomspace(v.upper, low, points)
+    low, high = start_box(problem, pars)[v.name]
+    grid = np.geomspace(high, low, points)
     w = problem.start(design={v.name: float(grid[0])}, parameters=pars, **kin)
     branch = sweep(problem.nlp, v.name, grid, start=w, how="fix", anchor=float(grid[0]), parameters=pars,
                    refine=0, max_iter=min(max_iter, 30), ok=lambda r: r.converged, max_failures=2)
