@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing as mp
+import os
 import signal
 import sys
 
@@ -59,6 +60,13 @@ STABLE_MID_CHORD_START = {"roll_amplitude": math.radians(62.5), "pitch_amplitude
 """Start of the mid-chord passive rows with the stability constraint (rad, rad/s, N·m·s/rad; the hinge
 stiffness at its lower bound): near the rigid wing's stable optimum. From the unconstrained rows' start
 the elastic wing does not converge within 300 iterations; the rigid wing reaches the same optimum from both."""
+KERNELS = os.environ.get("FLAPOPT_KERNELS", "interpreted")
+"""How the rows' NLPs are evaluated (:mod:`flapopt.ocp.kernels`): each of the eight rows is a problem of its own,
+solved once, so compiled kernels would pay ``cc`` eight times for a single solve each. Measured 2026-12-20 on the
+2-core machine with a cold cache (load ≈ 4, one process): the default run took 35 s interpreted against 111 s
+compiled, with ``--no-stability-constraint`` 16 of its 22 s compiled were the compiler's; both evaluate the same
+NLP and gave the same summary bit for bit. ``FLAPOPT_KERNELS=compiled`` compiles (worth it only with a warm
+cache)."""
 ROW_KEYS = ("success", "power_rms_W", "lift_to_weight", "roll_amplitude_deg", "pitch_amplitude_deg", "pitch_phase_rad",
             "natural_frequency_hz", "hinge_stiffness_Nm_per_rad", "roll_torque_rms_Nm", "floquet_max_abs",
             "active_bounds", "reasons")
@@ -93,7 +101,7 @@ def parse_args(argv=None):
 def active_row(axis: str, elastic: bool, intervals: int, degree: int) -> tuple[dict, object, object]:
     ins = hawkmoth_with_axis(axis)
     hp = HoverProblem(ins, HoverSpec(elastic=elastic), intervals=intervals, degree=degree,
-                      ipopt_options={"ipopt.max_iter": 300})
+                      ipopt_options={"ipopt.max_iter": 300}, kernels=KERNELS)
     sol = hp.solve(hp.start(roll_amplitude=math.radians(60), pitch_amplitude=math.radians(68), pitch_phase=1.6,
                             natural_frequency=2 * math.pi * 84.6))
     s = hover_summary(hp, sol) if sol.converged else {"success": False, "reasons": sol.reasons}
@@ -120,7 +128,7 @@ def passive_row(axis: str, elastic: bool, intervals: int, degree: int,
                 margin: float | None = PassivePitchSpec.stability_margin) -> tuple[dict, object, object]:
     spec = PassivePitchSpec(elastic=elastic, stability_margin=margin)
     pp = PassivePitchProblem(hawkmoth_with_axis(axis), spec, intervals=intervals, degree=degree,
-                             ipopt_options={"ipopt.max_iter": 300})
+                             ipopt_options={"ipopt.max_iter": 300}, kernels=KERNELS)
     if margin is not None and axis == "mid_chord":  # near the stable orbit (see STABLE_MID_CHORD_START)
         start = {**STABLE_MID_CHORD_START, "hinge_stiffness": spec.hinge_stiffness_bounds[0]}
     else:
