@@ -141,7 +141,8 @@ def test_a_stiff_massless_actuator_is_the_prescribed_roll_problem(passive):
 @pytest.mark.parametrize("kw,match", [({"kind": "hydraulic"}, "kind must be one of"), ({"kind": "dc"}, "needs motor"),
                                       ({"harmonics": 0}, "harmonics"),
                                       ({"objective": "electrical_mean"}, "needs kind='dc'"),
-                                      ({"rest": "harmonic"}, "constant rest angle")])
+                                      ({"rest": "harmonic"}, "constant rest angle"),
+                                      ({"roll_spring": True}, "the actuator is the roll spring")])
 def test_bad_actuator_specs_are_refused(kw, match):
     with pytest.raises(InputError, match=match):
         ActuatorSpec(**kw)

@@ -79,6 +79,12 @@ class PassivePitchSpec:
     centripetal_added_mass : bool
         Add the centripetal x_m Ω_xΩ_z to the added mass's mid-chord acceleration (zero on the mid-chord
         axis); False (default): the seed's Eq. 4.15 form (docs/conventions.md, "Centripetal added mass").
+    roll_spring : bool
+        A linear roll spring k_r (``roll_spring_stiffness``, N·m/rad, rest at α = 0) in parallel with the roll
+        drive, designed with the rest: the best-spring baseline of the actuator co-design. False (default):
+        no spring, the NLP of before.
+    roll_spring_bounds : (lo, hi)
+        N·m/rad; lo = 0 admits "no spring".
     stability_margin : float or None
         Floquet stability inside the NLP (:meth:`flapopt.ocp.OCP.constrain_floquet`): every multiplier of
         the pitch and modal states |μ| ≤ 1 − stability_margin (default 0.05). None: no constraint (the
@@ -104,6 +110,8 @@ class PassivePitchSpec:
     natural_frequency_bounds_hz: tuple[float, float] = DESIGN_BOUNDS["natural_frequency_hz"].bounds
     added_mass: bool = True
     centripetal_added_mass: bool = False
+    roll_spring: bool = False
+    roll_spring_bounds: tuple[float, float] = (0.0, 1.0)
     stability_margin: float | None = 0.05
     recheck_rtol: float = 1e-3
     drift_tol: float = 1e-3
@@ -115,7 +123,8 @@ class PassivePitchSpec:
             if not (isinstance(v, int | float) and 0 < v <= hi):
                 raise InputError(f"{name} must lie in (0, {hi:.4g}] rad, got {v!r}")
         for name, lo_min in (("hinge_stiffness_bounds", 0.0), ("hinge_damping_bounds", 0.0),
-                             ("rest_angle_bounds", -math.pi), ("natural_frequency_bounds_hz", 0.0)):
+                             ("rest_angle_bounds", -math.pi), ("natural_frequency_bounds_hz", 0.0),
+                             ("roll_spring_bounds", 0.0)):
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo_min <= lo < hi):
                 raise InputError(f"{name} must be finite with {lo_min:g} <= lo < hi, got {(lo, hi)}")
@@ -398,7 +407,10 @@ class PassivePitchProblem(ArticulatedHover):
             pb = ocp.variable("rest_phase", unit="rad", bounds=(-4 * math.pi, 4 * math.pi), guess=math.pi / 2)
             r, dr, _ = Harmonic(b0, pb, f).derivatives(ocp.t)
         z = ca.SX(0)
-        return {"joint_inertia": ca.DM.zeros(3), "joint_stiffness": ca.vertcat(z, k, z),
+        # a parallel roll spring stores ½ k_r α² through the joint potential: P_drive then carries k_r α α̇
+        kr = ocp.variable("roll_spring_stiffness", unit="N·m/rad", bounds=s.roll_spring_bounds,
+                          scale=self.scales.spring_stiffness, guess=0.0) if s.roll_spring else z
+        return {"joint_inertia": ca.DM.zeros(3), "joint_stiffness": ca.vertcat(kr, k, z),
                 "rest_angle": ca.vertcat(z, r, z), "rest_rate": ca.vertcat(z, dr, z),
                 "joint_damping": ca.vertcat(z, c, z), "joint_torque": ca.DM.zeros(3)}
 
@@ -479,7 +491,8 @@ def summarise(problem: ArticulatedHover, sol: Solution) -> dict:
              "hinge_damping": ("hinge_damping_Nms_per_rad", 1.0),
              "rest_angle": ("rest_angle_deg", 1 / DEG),
              "rest_amplitude": ("rest_amplitude_deg", 1 / DEG),
-             "rest_phase": ("rest_phase_rad", 1.0)}
+             "rest_phase": ("rest_phase_rad", 1.0),
+             "roll_spring_stiffness": ("roll_spring_stiffness_Nm_per_rad", 1.0)}
     units.update(getattr(problem, "summary_units", {}))
     for k, (name, fac) in units.items():
         if k in P:
