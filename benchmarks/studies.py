@@ -56,7 +56,9 @@ ROWS: dict[str, dict] = {
     "wing_design": {"argv": ["problems/wing_design.py", "--out", "{out}"], "target": 0.3,
                     "result": ("power_rms_W", "power_rms_rigid_W", "compliance_ratio")},
     "passive_pitch": {"argv": ["problems/passive_pitch.py", "--out", "{out}"], "target": 0.5,
-                      "result": ("power_rms_W", "hinge_stiffness_Nm_per_rad")},
+                      "result": ("power_rms_W", "hinge_stiffness_Nm_per_rad"),
+                      # the baseline had no stability constraint: the same problem is the unconstrained one
+                      "new_extra": ["--no-stability-constraint"]},
 }
 DEFAULT_ROWS = ("reproduce-fast", "reproduce", "actuator", "hover_power")
 
@@ -103,6 +105,8 @@ def run_once(tree: Path, row: str, scratch: Path, tag: str) -> dict:
         shutil.rmtree(p, ignore_errors=True)
     cache.mkdir(parents=True)
     argv = [a.replace("{out}", str(out)) for a in ROWS[row]["argv"]]
+    if tag.startswith("new"):  # options the baseline lacks that make the new run the baseline's problem
+        argv += ROWS[row].get("new_extra", [])
     env = {**os.environ, "PYTHONPATH": str(tree), "FLAPOPT_CACHE": str(cache), "FLAPOPT_BENCH_WHERE": str(where),
            "FLAPOPT_PROGRESS": "0", "MPLBACKEND": "Agg"}
     t0, c0 = time.perf_counter(), _children_cpu()
