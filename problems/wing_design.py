@@ -1,25 +1,27 @@
 """Co-design of the wing structure and the hover kinematics: which buildable wing hovers on least power.
 
     python problems/wing_design.py [--wing FILE] [--materials mylar+cfrp,...] [--levels 4] [--confirm 3] [--seed 0]
-                                   [--deflection-bound {rms,peak}] [--json] [--out DIR]
+                                   [--deflection-bound {peak,rms}] [--json] [--out DIR]
 
 For the wing and flier of a definition file (default: the seed's Table 5.1 hawkmoth,
 flapopt/data/wings/hawkmoth-ch5.toml) and every membrane/strut pair of the shipped materials table
-(flapopt.design.wing_structure.MATERIAL_PAIRS), minimise P_RMS over the harmonic kinematics and the
-membrane thickness and strut diameter (design map of the FE, two modes), with lift = weight including
-the wings' own mass, the membrane and strut strain limits, a small-deflection bound and manufacturing
-minima (flapopt.design.wing_design). Every design is re-built from its own definition (fresh FE) and
-re-simulated in the time domain. The baselines are the rigid wing and the seed's abstract ω₁ knob
-(the wing's own FE modes, every modulus scaled), optimised with the same constraints; every design has
-three rigid references, each with its Λ = P_RMS,reference / P_RMS (flapopt.design.wing_design_search.references):
-the reference definition's rigid wing at its optimum, a rigid wing of the designed wing's mass at its own
-optimum (the fair comparison) and the same wing made rigid on the designed kinematics (the seed's Λ).
+(flapopt.design.wing_structure.MATERIAL_PAIRS), minimise P_RMS over the harmonic kinematics and the membrane
+thickness and strut diameter (design map of the FE, two modes), with lift = weight including the wings' own
+mass, the membrane and strut strain limits, the small-deflection bound (by default the peak deflection <= 0.1
+x span at every node, the validity limit of the linear modal model; --deflection-bound rms the mass-weighted
+RMS bound of before) and manufacturing minima (flapopt.design.wing_design). Every design is re-built from its
+own definition (fresh FE) and re-simulated in the time domain. The baselines are the rigid wing and the seed's
+abstract ω₁ knob (the wing's own FE modes, every modulus scaled), optimised with the same constraints; every
+design has three rigid references, each with its Λ = P_RMS,reference / P_RMS
+(flapopt.design.wing_design_search.references): the reference definition's rigid wing at its optimum, a rigid
+wing of the designed wing's mass at its own optimum (the fair comparison) and the same wing made rigid on the
+designed kinematics (the seed's Λ).
 
 The search per material stops once its best stable design has been reached by --confirm starts (seeded random
 designs in the box, at most --levels² × 4 starts) and reports how many starts found it and the best few designs.
 
 Writes results/wing_design/ (results/wing_design-<wing>[-<pairs>]/ for another --wing or a subset of
---materials, -peak for the peak deflection bound): summary.json (the best design, the per-material ranking,
+--materials, -rms for the RMS deflection bound): summary.json (the best design, the per-material ranking,
 the references, the search statistics, the trade curves), designed_wing.toml (the best wing as a definition
 file: `flapopt wing show` and `flapopt hover --wing` take it), one designed_<material>.toml per material, and
 the figures (P_RMS vs
@@ -83,9 +85,9 @@ KINEMATICS = START_KINEMATICS
 """Start kinematics of every search (flapopt.design.wing_design_search.START_KINEMATICS)."""
 
 
-DEFLECTION_BOUND = "rms"
-"""The script's default deflection bound (DesignSpec's): the RMS bound the documented results were computed with
-(docs/wings.md says why the default is not yet the peak bound)."""
+DEFLECTION_BOUND = "peak"
+"""The script's default deflection bound (DesignSpec's): the peak deflection at every node, the small-deflection
+validity limit of the modal model; "rms" is the mass-weighted RMS bound of before (docs/conventions.md)."""
 CONFIRM = 3
 """Default --confirm: the best design must be reached by this many starts (hover global search's rule)."""
 
@@ -113,14 +115,14 @@ def parse_args(argv=None):
     p.add_argument("--modes", type=int, default=2, help="wing modes in the dynamics (1..6); default 2")
     p.add_argument("--mesh-size-mm", type=float, default=3.0, help="FE element size of map and re-check (mm)")
     p.add_argument("--strain-limit-factor", type=float, default=1.0, help="fraction of each strain limit (0, 1]")
-    p.add_argument("--deflection-bound", choices=("rms", "peak"), default=DEFLECTION_BOUND,
-                   help="rms: the mass-weighted RMS deflection <= --deflection-limit x span; peak: the peak "
-                        "deflection at every node <= --peak-deflection-limit-over-span x span (the small-deflection "
-                        "validity limit of the linear modal model)")
+    p.add_argument("--deflection-bound", choices=("peak", "rms"), default=DEFLECTION_BOUND,
+                   help="peak (default): the peak deflection at every node <= --peak-deflection-limit-over-span x "
+                        "span (the small-deflection validity limit of the linear modal model); rms: the mass-weighted "
+                        "RMS deflection <= --deflection-limit x span (the bound of before)")
     p.add_argument("--deflection-limit", type=float, default=DEFLECTION_LIMIT,
-                   help="mass-weighted RMS deflection / span (with --deflection-bound rms)")
+                   help="mass-weighted RMS deflection / span (with --deflection-bound rms; default 0.15)")
     p.add_argument("--peak-deflection-limit-over-span", type=float, default=PEAK_DEFLECTION_LIMIT,
-                   help="peak deflection / span (with --deflection-bound peak)")
+                   help="peak deflection / span (with --deflection-bound peak, the default; default 0.1)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the searches (1..64; default every core, FLAPOPT_WORKERS overrides)")
     p.add_argument("--out", default=None,
@@ -417,12 +419,15 @@ def markdown_table(summary: dict) -> str:
 
 
 def _deflection_sensitivity(problem: WingDesignProblem, sol: Solution) -> list[dict]:
-    """P_RMS of the best material as the deflection bound is lifted (warm-started continuation)."""
-    base = float(sol.parameters["deflection_limit"])
+    """P_RMS of the best material as its deflection bound is lifted (warm-started continuation): the parameter
+    ``peak_deflection_limit`` under the peak bound (the default; "both": the peak one), ``deflection_limit`` under
+    the RMS bound; each entry's ``deflection_limit`` is the swept limit / span and ``parameter`` its name."""
+    name = "deflection_limit" if problem.spec.deflection_bound == "rms" else "peak_deflection_limit"
+    base = float(sol.parameters[name])
     vals = [base * f for f in (1.0, 1.5, 2.0, 3.0, 5.0)]
-    sols = sweep(problem.nlp, "deflection_limit", vals, start=sol, parameters=dict(sol.parameters),
-                 ok=lambda r: r.converged)
-    return [{"deflection_limit": s.sweep_value, "converged": s.converged, "stable": bool(s.converged and s.stable),
+    sols = sweep(problem.nlp, name, vals, start=sol, parameters=dict(sol.parameters), ok=lambda r: r.converged)
+    return [{"parameter": name, "deflection_limit": s.sweep_value, "converged": s.converged,
+             "stable": bool(s.converged and s.stable),
              "power_rms_W": problem.power_rms_nlp(s) if s.converged else None,
              "design": problem.design_of(s) if s.converged else None,
              "natural_frequencies_hz": frequencies_hz(s) if s.converged else None} for s in sols]
@@ -468,10 +473,14 @@ class _BatchWingDesign:
     (``recheck=True``: the wing rebuilt from its own definition, fresh FE, re-simulated).
     """
 
-    parameters = {"strain_limit_factor": 1.0, "deflection_limit": DEFLECTION_LIMIT, "damping_ratio": 0.01}
-    # the ranges are the problem's own declarations (flapopt.design.declarations)
+    parameters = {"strain_limit_factor": 1.0, "deflection_limit": DEFLECTION_LIMIT,
+                  "peak_deflection_limit": PEAK_DEFLECTION_LIMIT, "damping_ratio": 0.01}
+    # the ranges are the problem's own declarations (flapopt.design.declarations); the peak bound (the default
+    # spec's) shares the RMS one's range, a fraction of the span
     parameter_info = batch_parameter_info(strain_limit_factor="strain_limit_factor",
-                                          deflection_limit="deflection_limit", damping_ratio="damping_ratio")
+                                          deflection_limit="deflection_limit",
+                                          peak_deflection_limit=("deflection_limit", "peak deflection / span"),
+                                          damping_ratio="damping_ratio")
     default_time_limit_s = 300.0  # a cold co-design solve takes ~1 s at N = 20; 400 iterations a few s at N = 40
 
     def __init__(self, materials: str = "mylar+cfrp", wing: str | None = None, intervals: int = 40, degree: int = 3,

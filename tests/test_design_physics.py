@@ -227,8 +227,9 @@ def test_a_saved_map_keeps_its_peak_deflection(tmp_path):
 
 @pytest.fixture(scope="module")
 def codesign_pair():
-    """One mode, mylar on CFRP, the small box of tests/test_wing_design.py: the RMS-bounded optimum (the bound
-    of before) and the peak-bounded one (the default)."""
+    """One mode, mylar on CFRP, the small box of tests/test_wing_design.py: the RMS-bounded optimum (the option
+    ``deflection_bound="rms"``, the default of before) and the peak-bounded one (the default, asked for explicitly
+    here so that the pair stays the same if the default moves)."""
     from flapopt.design.wing_design import DesignSpec, WingDesignProblem, summarise
     from flapopt.model.presets import preset_definition
 
@@ -247,7 +248,9 @@ def codesign_pair():
 def test_the_peak_deflection_bound_is_active_where_the_rms_optimum_exceeds_it(codesign_pair):
     from flapopt.design.wing_design import PEAK_DEFLECTION_LIMIT, DesignSpec
 
-    assert DesignSpec().deflection_bound == "rms" and PEAK_DEFLECTION_LIMIT == 0.1  # see docs/conventions.md
+    # the default is the peak bound, the modal model's small-deflection validity limit (docs/conventions.md)
+    assert DesignSpec().deflection_bound == "peak" and PEAK_DEFLECTION_LIMIT == 0.1
+    assert DesignSpec().peak_deflection_limit == PEAK_DEFLECTION_LIMIT
     pb, sol, s = codesign_pair["rms"]
     R = pb.definition.planform.span
     assert sol.success and s["deflection_peak_m"] > 2 * PEAK_DEFLECTION_LIMIT * R  # the RMS bound lets it through

@@ -116,6 +116,9 @@ START = ({"roll_amplitude": math.radians(59.0), "pitch_amplitude": math.radians(
 
 @pytest.fixture(scope="module")
 def ranking(hawkmoth):
+    """Kapton and Mylar on CFRP in the small box, ranked with ``deflection_bound="rms"`` passed explicitly: the RMS
+    bound (0.15 R) these rankings were recorded with, not the default peak bound (0.1 R), under which no Kapton
+    wing of this box is feasible."""
     from flapopt.design.wing_design_search import rank_materials
 
     return rank_materials(hawkmoth, ["kapton+cfrp", "mylar+cfrp"],
@@ -237,8 +240,9 @@ def test_the_designed_wing_file_round_trips(ranking, tmp_path, capsys):
 
 
 def test_the_deflection_bound_admits_the_seeds_own_optimum():
-    """DEFLECTION_LIMIT (mass-weighted RMS deflection / span) lies above the seed's Table 5.2 optimum, with a
-    margin under 25 % (docs/conventions.md): the co-design may deform as much as the seed's wing, not more."""
+    """DEFLECTION_LIMIT (the RMS option's mass-weighted RMS deflection / span) lies above the seed's Table 5.2
+    optimum, with a margin under 25 % (docs/conventions.md): with ``deflection_bound="rms"`` the co-design may deform
+    as much as the seed's wing, not more."""
     from flapopt.design.wing_design import DEFLECTION_LIMIT
 
     hp = HoverProblem(intervals=20)
@@ -294,3 +298,19 @@ def test_batch_factory_solves_a_case():
     assert sol.converged and sol.parameters["strain_limit_factor"] == 0.9
     with pytest.raises(ValueError, match="unknown"):
         prob.solve({"mass": 1.0})
+
+
+def test_the_scripts_default_deflection_bound_is_the_specs_peak_bound():
+    """problems/wing_design.py bounds the peak deflection by default, as DesignSpec; the RMS option of before writes
+    its own folder (-rms) so that neither overwrites the other."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("wing_design_script_bound", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.DEFLECTION_BOUND == DesignSpec().deflection_bound == "peak"
+    defn = preset_definition("hawkmoth-ch5")
+    default, rms = mod.parse_args([]), mod.parse_args(["--deflection-bound", "rms"])
+    assert default.deflection_bound == "peak" and rms.deflection_bound == "rms"
+    assert mod.default_out(defn, default) == "results/wing_design"
+    assert mod.default_out(defn, rms) == "results/wing_design-rms"

@@ -39,6 +39,8 @@ def hawkmoth():
 
 @pytest.fixture(scope="module")
 def problem(hawkmoth):
+    """Mylar on CFRP in the small box with ``deflection_bound="rms"`` passed explicitly (the RMS bound, 0.15 R, the
+    references and the search were recorded with; the default is the peak bound)."""
     return WingDesignProblem(hawkmoth, "mylar+cfrp", box=BOX, intervals=20, mesh_size=H,
                              spec=DesignSpec(deflection_bound="rms"))
 

@@ -21,10 +21,10 @@ Pareto front of power against strain margin). Σ_k |q_k| ε̂_k ≤ L is imposed
 constraints Σ_k σ_k q_k ε̂_k ≤ L, σ ∈ {±1}ⁿ (no smoothing of |·|). The peak deflection is bounded the
 same way: ŵ_k = max over the wing's points of |φ_k| (the design map's ``deflection``), Σ_k |q_k| ŵ_k ≥
 max |w| (equal for one mode), ≤ ``peak_deflection_limit`` × span, :data:`PEAK_DEFLECTION_LIMIT` = 0.1 by
-default: the small-deflection range of the linear modal model (``docs/conventions.md``). It is imposed
-with ``DesignSpec(deflection_bound="peak")`` (or ``"both"``); the default is still the RMS bound,
-because the studies and the documented results (validation, the scale study) were computed with it and
-are not yet re-run under the peak bound — see ``docs/conventions.md``, *Peak deflection bound*.
+default: the small-deflection validity limit of the linear modal model (``docs/conventions.md``, *Peak
+deflection bound*). It is the default (``DesignSpec(deflection_bound="peak")``); the mass-weighted RMS bound
+√(Σ_k q_k²/m_w) ≤ δ R of before (:data:`DEFLECTION_LIMIT`, which lets peaks of half the span through) is the
+option ``"rms"``, both together ``"both"``.
 
 The modal data are static decision variables tied to the structure by equality constraints, so the
 interval kernels (:mod:`flapopt.ocp.kernels`) see only scalars: the design map's polynomial is
@@ -86,9 +86,9 @@ MODES_RANGE = (1, 6)
 STRAIN_FACTOR_RANGE = PARAMETER_RANGES["strain_limit_factor"]
 """Allowed ``strain_limit_factor`` (-): a margin below the material's limit, never above it."""
 DEFLECTION_LIMIT = 0.15
-"""Default bound on the mass-weighted RMS deflection √(Σ_k q_k²/m_w), as a fraction of the span (-): the
-linear modal model and the rigid-wing aerodynamics hold for small deflections only; the seed's own Table 5.2
-optimum deflects 0.127 R by this measure (``docs/conventions.md``)."""
+"""Default bound on the mass-weighted RMS deflection √(Σ_k q_k²/m_w), as a fraction of the span (-), imposed with
+``deflection_bound`` "rms" or "both" (an option; the default bounds the peak, :data:`PEAK_DEFLECTION_LIMIT`): the
+seed's own Table 5.2 optimum deflects 0.127 R by this measure (``docs/conventions.md``)."""
 DEFLECTION_LIMIT_RANGE = PARAMETER_RANGES["deflection_limit"]
 PEAK_DEFLECTION_LIMIT = 0.10
 """Default bound on the peak deflection max_t Σ_k |q_k| ŵ_k as a fraction of the span (-): the validity limit of
@@ -120,8 +120,8 @@ class DesignSpec:
         Default of the parameter δ_peak/R: bound on the peak deflection Σ_k |q_k| ŵ_k at every node, as a
         fraction of the span; :data:`PEAK_DEFLECTION_LIMIT`. Imposed with ``deflection_bound`` "peak" or "both".
     deflection_bound : {"peak", "rms", "both"}
-        :data:`DEFLECTION_BOUNDS`; "rms" by default until the studies are re-run under "peak" (the RMS bound
-        lets peaks of half the span through: use "peak" for designs whose modal model must stay valid).
+        :data:`DEFLECTION_BOUNDS`; "peak" by default (the small-deflection validity limit of the modal model);
+        "rms" is the bound of before (it lets peaks of half the span through), "both" imposes the two.
     added_mass : bool
     power_rtol, lift_atol, strain_rtol : float
         Re-check tolerances: |P_RMS,td/P_RMS,NLP − 1|, |lift/weight − 1| and the peak strain's excess
@@ -137,7 +137,7 @@ class DesignSpec:
     strain_limit_factor: float = 1.0
     deflection_limit: float = DEFLECTION_LIMIT
     peak_deflection_limit: float = PEAK_DEFLECTION_LIMIT
-    deflection_bound: str = "rms"
+    deflection_bound: str = "peak"
     added_mass: bool = True
     power_rtol: float = 0.01
     lift_atol: float = 1e-4
@@ -356,7 +356,7 @@ class WingDesignProblem(HoverSkeleton):
                                                                                                        "inertia")):
                 continue
             if key == "deflection" and self.spec.deflection_bound == "rms":
-                continue  # the NLP of before: no peak-deflection variable
+                continue  # the RMS option: the NLP of before, no peak-deflection variable
             val = out0[key]
             scale = np.maximum(np.abs(val), 1e-3 * max(float(np.max(np.abs(val))), 1e-300))
             mv[key] = ocp.variable(names[key], sizes[key], unit=units[key], scale=scale, guess=val,

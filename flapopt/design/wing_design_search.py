@@ -106,19 +106,20 @@ class DesignResult:
 
 
 STIFF_START_RATIO = 0.8
-"""The abstract ω₁ knob's starts (grid, random designs and branch) stay at ω₁ ≥ this × ω: softer orbits are
-unstable (the rule of :func:`flapopt.design.hover_search.global_search`); starts below it cost the most
-iterations and end infeasible or unstable (fruit fly, ``--fast`` scale study: the box centre 0.89 ω took 336 and
-400 iterations, both failed, 14.6 of the insect's 27 s)."""
+"""The abstract ω₁ knob's branch runs from the box's stiff end down to this × ω (softer orbits are unstable: the
+rule of :func:`flapopt.design.hover_search.global_search`). The grid and random starts keep the whole box: a start
+below it can still converge above it — tried 2026-12-20 with the grid inside the branch's range, the hawkmoth's
+abstract knob under the peak deflection bound lost its best optimum (ω₁ 126.45 Hz, 0.052217 W, reached only from
+the 48.6 Hz grid start) for the 500 Hz bound's 0.052553 W."""
 
 
-def start_box(problem: WingDesignProblem, parameters: dict | None = None) -> dict:
-    """The box the search's starts are drawn from (SI): the design box, with the natural frequency (the one-knob
-    problem) from :data:`STIFF_START_RATIO` × ω up; {name: (lower, upper)}."""
+def start_box(problem: WingDesignProblem, parameters: dict | None = None, *, branch: bool = False) -> dict:
+    """The box the search's starts are drawn from (SI), {name: (lower, upper)}: the design box; with ``branch``
+    the range of the one-knob branch (the natural frequency from :data:`STIFF_START_RATIO` × ω up)."""
     out = {}
     for v in problem.source.variables:
         lo = v.lower
-        if v.name == "natural_frequency":
+        if branch and v.name == "natural_frequency":
             f = (parameters or problem.parameters())["frequency_hz"]
             lo = min(max(lo, STIFF_START_RATIO * 2 * math.pi * f), v.upper)
         out[v.name] = (lo, v.upper)
@@ -400,7 +401,7 @@ def _branch(problem: WingDesignProblem, pars: dict, kin: dict, points: int, max_
     """The one design variable fixed along a log grid from its upper end down (kinematics re-optimised,
     warm-started), then released from every stable local minimum of that curve."""
     v = problem.source.variables[0]
-    low, high = start_box(problem, pars)[v.name]
+    low, high = start_box(problem, pars, branch=True)[v.name]
     grid = np.geomspace(high, low, points)
     w = problem.start(design={v.name: float(grid[0])}, parameters=pars, **kin)
     branch = sweep(problem.nlp, v.name, grid, start=w, how="fix", anchor=float(grid[0]), parameters=pars,

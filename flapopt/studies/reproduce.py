@@ -608,13 +608,15 @@ def study_scale(ctx: Context) -> list[Row]:
     sav = {f"saving ({lab[n]})": r[n]["abstract"].get("saving", math.nan) for n in names}
     ia = {f"inertial / aero ({lab[n]})": r[n]["inertial_to_aero"] for n in names}
     big, small = r[names[0]]["abstract"].get("saving", math.nan), r[names[-1]]["abstract"].get("saving", math.nan)
+    bound, at_moth = sc.deflection_notes(r[names[0]])
     rows = [
         Row(S, "§5.3 conjecture: power saving of the best elastic wing vs the rigid optimum (own FE modes, ω₁ free), "
                "hawkmoth / bumblebee / fruit fly", "smaller insects benefit only marginally",
             " / ".join(f"{100 * v:.1f} %" for v in sav.values()),
             all_of(ordered(sav), below(small / big, 0.5, "fruit fly saving / hawkmoth saving"),
                    why="'only marginally': under half the hawkmoth's saving, and smaller with size"),
-            "the abstract knob: mode shapes and mass of each wing's own definition file, every modulus scaled"),
+            "the abstract knob: mode shapes and mass of each wing's own definition file, every modulus scaled; "
+            f"{bound}"),
         Row(S, "§5.3 mechanism: RMS inertial / RMS aerodynamic power of the rigid wing at its optimum",
             "inertial exceeds aerodynamic at large scales, similar in small insects",
             " / ".join(f"{v:.2f}" for v in ia.values()),
@@ -623,7 +625,7 @@ def study_scale(ctx: Context) -> list[Row]:
         Row(S, "§5.3 ω/ω₁ at the hawkmoth's best elastic wing (own FE modes, ω₁ free)", 0.3,
             r[names[0]]["abstract"].get("frequency_ratio", math.nan),
             Tol(abs=0.03, why="the seed's threshold has one digit; its own Table 5.2 optimum has 25/84.6 = 0.296"),
-            "the benefit sits just above the 3ω resonance: ω₁ ≈ 3.3 ω"),
+            at_moth),
     ]
     for n in names:
         rows.append(Row(S, f"{lab[n]}: best elastic wing, own FE modes, ω₁ free (Λ, saving, ω/ω₁)", "—",

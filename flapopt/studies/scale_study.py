@@ -5,7 +5,9 @@ owing to the reduced inertial costs of flapping", and the benefit is realised fo
 hover hawkmoth (Table 5.1), the bumblebee and the fruit fly (Table 4.2, body masses from Berman & Wang
 2007 as in the presets), each with the FE modes of its own definition file
 (``flapopt/data/wings/*.toml``), three hover optima of :class:`flapopt.design.wing_design.WingDesignProblem`
-with the same constraints (lift = weight, strain limits, the small-deflection bound, two modes):
+with the same constraints (lift = weight, strain limits, the small-deflection bound, two modes). The
+deflection bound is :class:`~flapopt.design.wing_design.DesignSpec`'s default: the peak deflection ≤ 0.1 R at
+every node (the validity limit of the linear modal model; the RMS bound of before is ``deflection_bound="rms"``):
 
 ``rigid``      the rigid wing of the definition (the reference);
 ``abstract``   the seed's knob: the wing's own mode shapes with ω₁ free (every modulus scaled; mass fixed);
@@ -50,10 +52,23 @@ def _row(res, p_rigid: float) -> dict:
         return {"success": False, "reasons": ["no start converged to a stable periodic optimum"]}
     out = {k: s[k] for k in ("power_rms_W", "power_rms_rigid_W", "compliance_ratio", "natural_frequencies_hz",
                              "frequency_ratio", "wing_mass_kg", "reference_wing_mass_kg", "deflection_rms_m",
-                             "success", "status", "active_bounds", "design", "lift_to_weight", "reasons")}
+                             "deflection_peak_m", "deflection_bound", "peak_deflection_limit_m", "success", "status",
+                             "active_bounds", "design", "lift_to_weight", "reasons")}
     out["saving"] = 1.0 - s["power_rms_W"] / p_rigid
     out["wing_mass_ratio"] = s["wing_mass_kg"] / s["reference_wing_mass_kg"]
     return out
+
+
+def deflection_notes(entry: dict) -> tuple[str, str]:
+    """The deflection bound of one insect's abstract optimum in words, and that optimum's ω₁/ω and peak deflection
+    (the explanations of the scale study's rows in :func:`flapopt.studies.reproduce.study_scale`)."""
+    d, span = entry["abstract"], entry["span_m"]
+    peak = d.get("deflection_bound", "rms") != "rms"  # DesignSpec's default: the peak bound
+    bound = (f"peak deflection <= {d.get('peak_deflection_limit_m', math.nan) / span:.2g} R at every node (the "
+             "modal model's validity limit)" if peak else "the mass-weighted RMS deflection bound")
+    at = (f"ω₁ = {1 / (d.get('frequency_ratio') or math.nan):.2f} ω at a peak deflection of "
+          f"{d.get('deflection_peak_m', math.nan) / span:.3f} R; {bound}")
+    return bound, at + ("; the seed's own Table 5.2 optimum lies outside it (docs/conventions.md)" if peak else "")
 
 
 KERNELS = "interpreted"
@@ -66,8 +81,9 @@ about 3× slower per solve and compile nothing; both evaluate the same NLP (same
 scaling, ``docs/performance.md``), so the optima agree to round-off."""
 
 
-def insect(name: str, fast: bool = False) -> dict:
-    """The rigid, abstract and buildable optima of one insect (one entry of :func:`run`)."""
+def insect(name: str, fast: bool = False, deflection_bound: str | None = None) -> dict:
+    """The rigid, abstract and buildable optima of one insect (one entry of :func:`run`); ``deflection_bound``
+    replaces DesignSpec's default (the peak bound), e.g. "rms" for the bound of before."""
     import numpy as np
 
     from flapopt.design.wing_design import DesignSpec, WingDesignProblem
@@ -77,7 +93,8 @@ def insect(name: str, fast: bool = False) -> dict:
     cfg = settings(fast)
     defn = preset_definition(name)
     h = _mesh(defn, cfg["mesh_divisions"])
-    spec = DesignSpec()
+    # the default deflection bound: the peak at every node, the modal model's validity limit
+    spec = DesignSpec() if deflection_bound is None else DesignSpec(deflection_bound=deflection_bound)
     rigid = search(WingDesignProblem(defn, design="rigid", spec=spec, intervals=cfg["intervals"],
                                      kernels=KERNELS), levels=1,
                    n_times=cfg["n_times"], kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_abstract"]])
@@ -102,8 +119,10 @@ def insect(name: str, fast: bool = False) -> dict:
             "inertial_to_aero": float(math.sqrt(np.mean(p_in**2) / np.mean(p_aero**2)))}
 
 
-def run(fast: bool = False, *, workers: int | None = None, progress: bool | None = None) -> dict:
-    """Per insect: the rigid, abstract and buildable optima (see the module notes).
+def run(fast: bool = False, *, workers: int | None = None, progress: bool | None = None,
+        deflection_bound: str | None = None) -> dict:
+    """Per insect: the rigid, abstract and buildable optima (see the module notes); ``deflection_bound`` as
+    :func:`insect` (None: DesignSpec's default, the peak bound; ``flapopt reproduce`` runs the default).
 
     The insects are independent: with more than one core (``workers``, default
     :func:`flapopt.ocp.parallel.default_workers`) each runs in a forked process of its own, all at
@@ -123,6 +142,6 @@ def run(fast: bool = False, *, workers: int | None = None, progress: bool | None
     workers = default_workers() if workers is None else max(1, int(workers))
     procs = len(INSECTS) if workers > 1 else 1
     with bar(total=len(INSECTS), desc="scale study", unit="insect", enabled=progress) as b:
-        res = run_forked([lambda n=n: insect(n, fast) for n in INSECTS], workers=procs,
+        res = run_forked([lambda n=n: insect(n, fast, deflection_bound) for n in INSECTS], workers=procs,
                          on_done=lambda i, _: b.update(1))
     return dict(zip(INSECTS, res, strict=True))
