@@ -54,3 +54,33 @@ def test_torque_like_scales_follow_power_over_frequency(name):
     assert s.transmission == s0.transmission
     if name == "fruitfly":  # 8 µW at 254 Hz against 0.05 W at 25 Hz: the hinge scale moves by ~1e-5
         assert s.hinge_stiffness < 1e-3 * s0.hinge_stiffness
+
+
+def test_the_wing_co_design_uses_the_same_scaling_system():
+    """One scaling system: the co-design's scales are a :class:`Scales` of ``flapopt.design.scales`` — the flier's
+    (:func:`scales_for_flier`, the same numbers as :func:`scales_for` of the preset) with power and modes measured
+    on its own start wing — and its NLP keeps the values it was built with (rigid P_RMS on Table 4.1's kinematics,
+    0.06 |a₁|, 4π f · that)."""
+    import numpy as np
+
+    from flapopt.design.scales import Scales, scales_for_flier
+    from flapopt.design.wing_design import DesignSpec, WingDesignProblem
+    from flapopt.model.presets import preset_definition
+
+    defn = preset_definition("hawkmoth-ch5")
+    ins = hawkmoth_ch5()
+    fl = scales_for_flier(ins.body_mass, ins.wing.planform.span, ins.wing.mass.mass, ins.coefficients.fluid_density,
+                          ins.frequency)
+    assert dataclasses.asdict(fl) == REFERENCE
+    pb = WingDesignProblem(defn, design="stiffness", spec=DesignSpec(n_modes=1), intervals=6, mesh_size=8e-3,
+                           kernels="interpreted")
+    sc = pb.scales
+    assert isinstance(sc, Scales)
+    measured = {"power_W", "modal_amplitude", "modal_rate"}
+    flier = scales_for_flier(defn.flier.body_mass, defn.planform.span, float(pb._structure0["mass"][0]),
+                             defn.flier.coefficients.fluid_density, defn.flier.frequency)
+    assert {k: v for k, v in dataclasses.asdict(sc).items() if k not in measured} == \
+        {k: v for k, v in dataclasses.asdict(flier).items() if k not in measured}
+    a1 = float(np.linalg.norm(pb._structure0["a"][:2]))
+    assert sc.modal_amplitude == 0.06 * a1 and sc.modal_rate == 4 * math.pi * defn.flier.frequency * (0.06 * a1)
+    assert pb.power_scale == sc.power_W == pb.p_ref and 0.01 < sc.power_W < 0.2  # the hawkmoth's ≈ 0.05 W

@@ -20,6 +20,12 @@ magnitudes move between fliers:
 Each factor is a ratio to the same expression evaluated for the reference flier
 (:func:`flapopt.model.presets.hawkmoth_ch5`), so for it the scales are exactly the reference values
 below and its NLP is unchanged.
+
+Every problem holds one :class:`Scales`: the hover-type problems :func:`scales_for` their insect; the wing
+co-design (:class:`flapopt.design.wing_design.WingDesignProblem`), which designs the wing's mass and modes,
+takes :func:`scales_for_flier` of its definition's flier with the power and modal magnitudes
+:func:`measured` on its own start wing (its rigid P_RMS on Table 4.1's kinematics, 0.06 |a₁|) — the
+values its NLP was built with before the two systems were one.
 """
 
 from __future__ import annotations
@@ -61,11 +67,16 @@ class Scales:
 
 def _magnitudes(insect: Insect) -> tuple[float, float, float]:
     """(induced power W, deflection amplitude √kg·m, frequency Hz), up to constant factors."""
-    W = insect.body_mass * G
-    R = insect.wing.planform.span
-    rho = insect.coefficients.fluid_density or 1.0  # a vacuum has no induced power: keep the mass scaling
-    power = W ** 1.5 / math.sqrt(2.0 * rho * math.pi * R * R)
-    return power, math.sqrt(insect.wing.mass.mass) * R, insect.frequency
+    return _flier_magnitudes(insect.body_mass, insect.wing.planform.span, insect.wing.mass.mass,
+                             insect.coefficients.fluid_density, insect.frequency)
+
+
+def _flier_magnitudes(body_mass: float, span: float, wing_mass: float, fluid_density: float | None,
+                      frequency: float) -> tuple[float, float, float]:
+    W = body_mass * G
+    rho = fluid_density or 1.0  # a vacuum has no induced power: keep the mass scaling
+    power = W ** 1.5 / math.sqrt(2.0 * rho * math.pi * span * span)
+    return power, math.sqrt(wing_mass) * span, frequency
 
 
 @functools.lru_cache(maxsize=1)
@@ -75,7 +86,26 @@ def _reference() -> tuple[float, float, float]:
 
 def scales_for(insect: Insect) -> Scales:
     """The scales of ``insect``'s hover problem: the reference values times the flier's ratios."""
-    p, q, f = _magnitudes(insect)
+    return _scaled(*_magnitudes(insect))
+
+
+def scales_for_flier(body_mass: float, span: float, wing_mass: float, fluid_density: float | None,
+                     frequency: float) -> Scales:
+    """:func:`scales_for` from the flier's numbers (kg, m, kg, kg/m³, Hz) — for problems that hold no
+    :class:`~flapopt.model.presets.Insect` (a wing definition's flier, the co-design)."""
+    return _scaled(*_flier_magnitudes(body_mass, span, wing_mass, fluid_density, frequency))
+
+
+def measured(base: Scales, *, power_W: float, modal_amplitude: float, modal_rate: float) -> Scales:
+    """``base`` with the power and modal magnitudes a problem measured on its own wing instead of the flier
+    formulas. The wing co-design does: its wing mass and modes are what it designs, so the formulas' √m_w R and
+    the induced power of the flier would describe the start wing no better than its own rigid power on Table
+    4.1's kinematics and 0.06 |a₁| (:meth:`flapopt.design.wing_design.WingDesignProblem` builds these)."""
+    return dataclasses.replace(base, power_W=float(power_W), modal_amplitude=float(modal_amplitude),
+                               modal_rate=float(modal_rate))
+
+
+def _scaled(p: float, q: float, f: float) -> Scales:
     p0, q0, f0 = _reference()
     rp, rq, rf = p / p0, q / q0, f / f0
     rt = rp / rf  # torque per radian

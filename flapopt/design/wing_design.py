@@ -55,6 +55,7 @@ import numpy as np
 from flapopt.design.declarations import PARAMETER_RANGES, Flier
 from flapopt.design.declarations import natural_frequency_bounds_hz as natural_frequency_bounds_hz_for
 from flapopt.design.hover import canonical_harmonic
+from flapopt.design.scales import measured, scales_for_flier
 from flapopt.design.skeleton import (
     DEG,
     HARMONIC_GUESS,
@@ -302,9 +303,28 @@ class WingDesignProblem(HoverSkeleton):
         e = np.zeros((t.size, 0))
         p = self.rigid_model.function.map(t.size)(k["angles"].T, k["rates"].T, k["accels"].T, e.T, e.T, [], [], [],
                                                   out["inertia"])[-1]
-        self.p_ref = float(np.sqrt(np.mean(np.asarray(p, float) ** 2)))  # rigid wing, Table 4.1 kinematics (W)
-        self.q_ref = 0.06 * a1  # √kg·m: the Table 5.1 optimum's amplitude ≈ 0.06 |a₁|
-        self.dq_ref = 4 * math.pi * f * self.q_ref
+        p_ref = float(np.sqrt(np.mean(np.asarray(p, float) ** 2)))  # rigid wing, Table 4.1 kinematics (W)
+        q_ref = 0.06 * a1  # √kg·m: the Table 5.1 optimum's amplitude ≈ 0.06 |a₁|
+        fl = self.flier
+        # one scaling system (flapopt.design.scales): the flier's scales, power and modes measured on this wing
+        self.scales = measured(scales_for_flier(fl.body_mass, self.reference.planform.span, float(out["mass"][0]),
+                                                fl.coefficients.fluid_density, f),
+                               power_W=p_ref, modal_amplitude=q_ref, modal_rate=4 * math.pi * f * q_ref)
+
+    @property
+    def p_ref(self) -> float:
+        """The power scale (W): this wing's rigid P_RMS on Table 4.1's kinematics (``scales.power_W``)."""
+        return self.scales.power_W
+
+    @property
+    def q_ref(self) -> float:
+        """The modal amplitude scale (√kg·m, ``scales.modal_amplitude``)."""
+        return self.scales.modal_amplitude
+
+    @property
+    def dq_ref(self) -> float:
+        """The modal rate scale (√kg·m/s, ``scales.modal_rate``)."""
+        return self.scales.modal_rate
 
     def evaluate_structure(self, values: dict) -> dict[str, np.ndarray]:
         """The structure's outputs (SI) at design values: omega (n) rad/s, a (2n) √kg·m, mass kg,
