@@ -356,8 +356,10 @@ def test_interrupted_batch_prints_one_line_keeps_results_and_resumes(tmp_path, s
     spec = _spec(tmp_path, SLOW.format(log=log))
     store = tmp_path / "s.sqlite"
     cmd = [sys.executable, "-m", "flapopt.cli", "batch", str(spec), "--store", str(store), "--no-progress", *backend]
+    # the precondition: the signal is not ignored. A shell without job control starts background jobs with SIGINT
+    # ignored, and the coordinator keeps a signal the user chose to ignore (flapopt.batch.stopping)
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(sig, signal.SIG_DFL))
     try:
         deadline = time.time() + 120
         while not _rows(store) and time.time() < deadline and proc.poll() is None:
