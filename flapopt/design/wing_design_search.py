@@ -579,9 +579,8 @@ def parallel_map(fn, tasks, *, workers: int | None = 1) -> list:
     (:func:`flapopt.ocp.parallel.solve_many` for those). The workers inherit the built problems; without ``fork``
     or with one worker the tasks run here."""
     import multiprocessing as mp
-    import signal
 
-    from flapopt.ocp.parallel import default_workers
+    from flapopt.ocp.parallel import default_workers, worker_signals
 
     tasks = list(tasks)
     workers = default_workers() if workers is None else max(1, int(workers))
@@ -589,8 +588,7 @@ def parallel_map(fn, tasks, *, workers: int | None = 1) -> list:
         return [fn(t) for t in tasks]
     _MAP_JOB.update(fn=fn, tasks=tasks)
     try:
-        init = lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)  # noqa: E731 - Ctrl-C is the parent's
-        with mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=init) as pool:
+        with mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=worker_signals) as pool:
             return list(pool.imap(_map_run, range(len(tasks))))
     finally:
         _MAP_JOB.clear()

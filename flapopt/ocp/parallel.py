@@ -35,11 +35,22 @@ def _run(i: int) -> dict:
     return _JOB["fn"](_JOB["tasks"][i]).to_dict(with_trajectories=False)
 
 
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the parent: a terminal sends SIGINT to the whole process group, and a
-    worker that raised KeyboardInterrupt would print its own traceback; the parent's interrupt
-    terminates the pool (and so the workers) when it leaves the ``with`` block."""
+def worker_signals() -> None:
+    """The signal dispositions of a pool worker (the ``initializer`` of every forked pool of flapopt).
+
+    * SIGINT ignored: workers leave Ctrl-C to the parent. A terminal sends SIGINT to the whole process
+      group, and a worker that raised KeyboardInterrupt would print its own traceback; the parent's
+      interrupt terminates the pool (and so the workers) when it leaves the ``with`` block.
+    * SIGTERM at its default (the kernel ends the process). A worker forked from a process that
+      installed a Python SIGTERM handler (a study's forked process, :mod:`flapopt.studies.runner`)
+      would otherwise inherit it, and a Python handler only runs when the interpreter next checks for
+      signals: a SIGTERM from ``Pool.terminate()`` that lands between the worker's non-blocking and
+      blocking attempts at the task queue's lock is handled in C, the blocking ``sem_wait`` then never
+      returns, and ``terminate()`` waits forever for that worker (seen as an intermittent hang of
+      ``flapopt reproduce``'s hover study, whose global search stops its pool early).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def solve_many(fn: Callable, tasks: Sequence, *, nlp, workers: int | None = None,
@@ -76,7 +87,7 @@ def solve_many(fn: Callable, tasks: Sequence, *, nlp, workers: int | None = None
     _JOB.update(fn=fn, tasks=list(tasks))
     ctx = mp.get_context("fork")
     try:
-        with ctx.Pool(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
+        with ctx.Pool(min(workers, len(tasks)), initializer=worker_signals) as pool:
             for d in pool.imap(_run, range(len(tasks))):
                 out.append(Solution.from_dict(d, nlp))
                 if stop is not None and stop(out):
