@@ -450,7 +450,8 @@ class HoverSkeleton:
 
     def solve(self, start=None, *, parameters: dict | None = None, warm: Solution | None = None,
               fix: dict | None = None, bounds: dict | None = None, max_iter: int | None = None,
-              recheck: bool = True, solver: str = "ipopt") -> Solution:
+              recheck: bool = True, solver: str = "ipopt", max_restorations: int | None = None,
+              max_restoration_iterations: int | None = None) -> Solution:
         """One solve.
 
         Parameters
@@ -469,6 +470,9 @@ class HoverSkeleton:
             Run :meth:`recheck` on a converged solve (default True: ``success`` includes it).
         solver : {"ipopt", "fatrop"}
             ``"fatrop"``: the stage-wise form (:mod:`flapopt.ocp.stagewise`, primal start only).
+        max_restorations, max_restoration_iterations : int, optional
+            Give up when Ipopt's restoration phase begins this many times or one phase takes more iterations
+            (:meth:`flapopt.ocp.Collocation.solve`: a multi-start search's cold starts).
         """
         pars = self.parameters(**(parameters or {}))
         for nm in (fix or {}):
@@ -477,7 +481,8 @@ class HoverSkeleton:
         if start is None and warm is None:
             start = self.start(parameters=pars)
         sol = self.nlp.solve(parameters=pars, guess=start, warm=warm, fix=fix, bounds=bounds, max_iter=max_iter,
-                             solver=solver)
+                             solver=solver, max_restorations=max_restorations,
+                             max_restoration_iterations=max_restoration_iterations)
         if sol.converged:
             sol.summary.update(self.nlp_summary(sol))
             if recheck:

@@ -57,6 +57,15 @@ SAME_DESIGN_RTOL = {"power": 1e-6, "design": 1e-4}
 """Two stable solves found the same design when their P_RMS (NLP) agree to ``power`` and every structural design
 variable to ``design`` (relative): Ipopt's optima from different starts in one basin agree to ~1e-8 in power
 and ~1e-6 in the design (tol 1e-10 in scaled units), distinct local optima of the co-design differ by ≥ 1e-3."""
+START_GIVE_UP = {"max_restorations": 6, "max_restoration_iterations": 10}
+"""When the search gives up on a grid or random start (:mod:`flapopt.ocp.restoration`): as Ipopt's restoration phase
+begins for the 6th time, or when one restoration phase takes more than 10 iterations. Many cold starts over a
+design box cannot reach a feasible point (a wing near or below its resonance deflects beyond the peak bound, and no
+feasible wing lies between it and the stiff side); Ipopt needs 40–300 iterations to call them infeasible, 60 % of
+a scale study's solve time. Measured 2026-12-21 on every cold start of the scale study (fast and full, three
+insects) and of ``problems/wing_design.py``: the starts that converged had at most 4 restoration phases of at most
+3 iterations, every start Ipopt called infeasible had a phase of 11 or more iterations or 4 or more phases. A start
+within both limits is solved exactly as without them (``tests/test_restoration_limit.py``)."""
 BEST_DESIGNS = 5
 """Distinct designs listed by :func:`search_report` (best first)."""
 HARMONIC = ("roll_amplitude", "pitch_amplitude", "pitch_phase", "deviation_amplitude", "deviation_phase")
@@ -213,7 +222,7 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
     def solve(task):  # the starts are compared by objective and stability; the best is re-checked below
         dv, kin = task
         return problem.solve(problem.start(design=dv, parameters=pars, **kin), parameters=pars, max_iter=max_iter,
-                             recheck=False)
+                             recheck=False, **START_GIVE_UP)
 
     with progress_bar(f"co-design {problem.material}", total=planned, unit="start") as bar:
         def stop(sols):  # evaluated on the ordered prefix: the outcome depends on the tasks only

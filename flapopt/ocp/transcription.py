@@ -38,6 +38,7 @@ from flapopt.ocp.kernels import MODES, Kernels
 from flapopt.ocp.layout import Layout
 from flapopt.ocp.ranges import check_parameter_range
 from flapopt.ocp.regrid import transfer_multipliers
+from flapopt.ocp.restoration import STOPPED_STATUS, RestorationLimit, limit_options
 from flapopt.ocp.schemes import CollocationScheme
 from flapopt.ocp.solution import Solution
 
@@ -203,6 +204,7 @@ class Collocation:
 
             self.assembled, self.floquet_rows = add_floquet_rows(self, pieces, self.assembled)
         self._solvers = {(False, None): self._make_solver(warm=False)}
+        self._restoration_limits: dict = {}  # solver key -> RestorationLimit (solve(max_restorations=...))
         self._continuing = False  # inside a horizon continuation (no nested one)
         self._samplers: dict = {}  # (key, M) -> (expression, mapped Function): see sampler()
         self._stagewise = None
@@ -233,9 +235,10 @@ class Collocation:
     lbg = property(lambda self: self.assembled.lbg)
     ubg = property(lambda self: self.assembled.ubg)
 
-    def _make_solver(self, *, warm: bool | str, max_iter: int | None = None):
-        """An Ipopt instance; ``warm``: False (cold), True (this NLP's own solution) or ``"regrid"``."""
-        return make_solver(self.assembled, self.options, warm=bool(warm), max_iter=max_iter,
+    def _make_solver(self, *, warm: bool | str, max_iter: int | None = None, extra: dict | None = None):
+        """An Ipopt instance; ``warm``: False (cold), True (this NLP's own solution) or ``"regrid"``;
+        ``extra``: further nlpsol options (the iteration callback of :meth:`solve`'s ``max_restorations``)."""
+        return make_solver(self.assembled, {**self.options, **(extra or {})}, warm=bool(warm), max_iter=max_iter,
                            warm_options=REGRID_START_OPTIONS if warm == "regrid" else WARM_START_OPTIONS)
 
     # ------------------------------------------------------------------------------------
@@ -429,7 +432,8 @@ class Collocation:
     # ------------------------------------------------------------------------------------
     def solve(self, *, parameters: dict | None = None, guess=None, warm: Solution | None = None,
               bounds: dict | None = None, fix: dict | None = None, max_iter: int | None = None,
-              solver: str = "ipopt") -> Solution:
+              solver: str = "ipopt", max_restorations: int | None = None,
+              max_restoration_iterations: int | None = None) -> Solution:
         """Solve once.
 
         Parameters
@@ -455,6 +459,12 @@ class Collocation:
             ``"fatrop"``: the same NLP lifted to stage-wise form (:mod:`flapopt.ocp.stagewise`) and
             solved by fatrop (kernel modes only; primal start only — ``warm`` contributes its
             primal vector); the Solution is of this NLP either way.
+        max_restorations, max_restoration_iterations : int, optional
+            Give up (status :data:`flapopt.ocp.restoration.STOPPED_STATUS`, not converged) when Ipopt's
+            restoration phase begins for the ``max_restorations``-th time, or when one restoration phase
+            takes more than ``max_restoration_iterations`` iterations (:mod:`flapopt.ocp.restoration`): for
+            the cold starts of a multi-start search, many of which cannot reach a feasible point. A solve
+            within both limits is unaffected, bit for bit. Ipopt only.
 
         Returns
         -------
@@ -463,6 +473,12 @@ class Collocation:
         """
         if solver not in SOLVERS:
             raise InputError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
+        for nm, val in (("max_restorations", max_restorations),
+                        ("max_restoration_iterations", max_restoration_iterations)):
+            if val is not None and (isinstance(val, bool) or not isinstance(val, int) or val < 1):
+                raise InputError(f"{nm} must be None or an integer >= 1, got {val!r}")
+        limits = None if max_restorations is None and max_restoration_iterations is None else \
+            (max_restorations, max_restoration_iterations)
         c = self.parameter_vector(parameters)
         bnd = dict(bounds or {})
         for nm, val in (fix or {}).items():
@@ -485,9 +501,11 @@ class Collocation:
         if solver == "fatrop" and self.floquet_rows is not None:
             raise InputError("solver='fatrop' cannot take the Floquet constraint (its rows couple every interval); "
                              "use Ipopt")
+        if solver == "fatrop" and limits is not None:
+            raise InputError("max_restorations and max_restoration_iterations are Ipopt limits; use solver='ipopt'")
         if solver == "fatrop":
             return self._solve_fatrop(w0, c, lbw, ubw, max_iter, parameters, bnd)
-        sol = self._solve_ipopt(kind, w0, lam0, c, lbw, ubw, max_iter)
+        sol = self._solve_ipopt(kind, w0, lam0, c, lbw, ubw, max_iter, limits)
         if sol.status in CONTINUE_HORIZON_ON and warm is None and not self._continuing:
             self._continuing = True
             try:
@@ -536,13 +554,26 @@ class Collocation:
         failed.add_stats(horizon_continuation=trail)
         return failed
 
-    def _solve_ipopt(self, kind, w0, lam0, c, lbw, ubw, max_iter) -> Solution:
+    def _solve_ipopt(self, kind, w0, lam0, c, lbw, ubw, max_iter, limits: tuple | None = None) -> Solution:
         if max_iter is not None and int(max_iter) == int(self.options["ipopt.max_iter"]):
             max_iter = None
         key = (kind, None if max_iter is None else int(max_iter))
+        extra: dict = {}
+        if limits is not None:
+            key += (("restoration_limits", *limits),)
         if key not in self._solvers:  # Ipopt options are fixed per solver instance: one per setting
-            self._solvers[key] = self._make_solver(warm=key[0], max_iter=max_iter)
+            if limits is not None:
+                extra = limit_options(limits[1])
+                if limits[0] is not None:
+                    p = self.assembled.problem
+                    cb = RestorationLimit(p["x"].numel(), p["g"].numel(), p["p"].numel(), limits[0])
+                    self._restoration_limits[key] = cb
+                    extra["iteration_callback"] = cb
+            self._solvers[key] = self._make_solver(warm=key[0], max_iter=max_iter, extra=extra)
         solver = self._solvers[key]
+        limit = self._restoration_limits.get(key)
+        if limit is not None:
+            limit.reset()
         args = {"x0": w0, "p": c, "lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": self.ubg}
         if lam0 is not None:
             args.update(lam_x0=lam0[0], lam_g0=lam0[1])
@@ -553,7 +584,20 @@ class Collocation:
         except RuntimeError as exc:  # a failed solve is a result, never a crash
             return Solution.failed(self, f"exception: {exc}", c, w0)
         elapsed = time.perf_counter() - t0
-        return Solution.from_nlp(self, sol, stats, c, lbw, ubw, elapsed)
+        out = Solution.from_nlp(self, sol, stats, c, lbw, ubw, elapsed)
+        if limits is not None:
+            cap = int(self.options["ipopt.max_iter"]) if max_iter is None else int(max_iter)
+            if limit is not None:
+                out.add_stats(restoration_phases=limit.phases_begun)
+            if limit is not None and limit.stopped:
+                out.mark_failed(STOPPED_STATUS)
+                out.add_stats(stopped=f"restoration phase {limit.phases_begun} began (max_restorations "
+                                      f"{limits[0]})")
+            elif out.status == "Maximum_Iterations_Exceeded" and out.iterations < cap:
+                out.mark_failed(STOPPED_STATUS)
+                out.add_stats(stopped=f"a restoration phase took more than {limits[1]} iterations "
+                                      "(max_restoration_iterations)")
+        return out
 
     def _solve_fatrop(self, w0, c, lbw, ubw, max_iter, parameters, bnd) -> Solution:
         """fatrop on the stage-wise form, then Ipopt warm-started from fatrop's primal and dual to verify.
