@@ -65,6 +65,7 @@ from flapopt.design.wing_design import (
 )
 from flapopt.design.wing_design_search import (
     START_KINEMATICS,
+    SWEEP_GIVE_UP,
     frequencies_hz,
     join_branches,
     mass_curve,
@@ -425,7 +426,8 @@ def _deflection_sensitivity(problem: WingDesignProblem, sol: Solution) -> list[d
     name = "deflection_limit" if problem.spec.deflection_bound == "rms" else "peak_deflection_limit"
     base = float(sol.parameters[name])
     vals = [base * f for f in (1.0, 1.5, 2.0, 3.0, 5.0)]
-    sols = sweep(problem.nlp, name, vals, start=sol, parameters=dict(sol.parameters), ok=lambda r: r.converged)
+    sols = sweep(problem.nlp, name, vals, start=sol, parameters=dict(sol.parameters), ok=lambda r: r.converged,
+                 give_up=SWEEP_GIVE_UP)
     return [{"parameter": name, "deflection_limit": s.sweep_value, "converged": s.converged,
              "stable": bool(s.converged and s.stable),
              "power_rms_W": problem.power_rms_nlp(s) if s.converged else None,

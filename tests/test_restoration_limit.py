@@ -103,3 +103,40 @@ def test_limits_are_ipopt_only(osc):
     nlp, _ = osc
     with pytest.raises(InputError, match="Ipopt limits"):
         nlp.solve(solver="fatrop", max_restorations=3)
+
+
+def test_the_search_finds_the_same_best_design_with_fewer_iterations(buildable):
+    from flapopt.design.wing_design_search import START_KINEMATICS, search
+
+    pb, _, _ = buildable
+    opts = {"levels": 2, "kinematics": [START_KINEMATICS[1]], "refine": False, "n_times": 200}
+    full = search(pb, give_up=None, **opts)
+    quick = search(pb, **opts)
+    assert full.best is not None and quick.best is not None
+    assert quick.best.objective == full.best.objective
+    np.testing.assert_array_equal(quick.best.w, full.best.w)
+    its = [sum(c["result"].iterations for c in r.candidates) for r in (full, quick)]
+    assert its[1] < 0.7 * its[0]
+    assert any(c["status"] == STOPPED_STATUS for c in quick.candidates)
+    with pytest.raises(InputError, match="give_up takes"):
+        search(pb, give_up={"max_iter": 3}, **opts)
+
+
+def test_sweeps_pass_the_limits_to_every_solve(osc, monkeypatch):
+    from flapopt.ocp import sweep
+
+    nlp, sol = osc
+    seen = []
+    solve = type(nlp).solve
+
+    def spy(self, **kw):
+        seen.append((kw.get("max_restorations"), kw.get("max_restoration_iterations")))
+        return solve(self, **kw)
+
+    monkeypatch.setattr(type(nlp), "solve", spy)
+    plain = sweep(nlp, "amplitude", [0.5, 0.6, 0.7], start=sol)
+    limited = sweep(nlp, "amplitude", [0.5, 0.6, 0.7], start=sol, give_up={"max_restorations": 6})
+    assert seen[:3] == [(None, None)] * 3 and seen[3:] == [(6, None)] * 3
+    assert [s.objective for s in limited] == [s.objective for s in plain]
+    with pytest.raises(InputError, match="give_up takes"):
+        sweep(nlp, "amplitude", [0.5], start=sol, give_up={"tol": 1})

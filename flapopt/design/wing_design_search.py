@@ -58,14 +58,24 @@ SAME_DESIGN_RTOL = {"power": 1e-6, "design": 1e-4}
 variable to ``design`` (relative): Ipopt's optima from different starts in one basin agree to ~1e-8 in power
 and ~1e-6 in the design (tol 1e-10 in scaled units), distinct local optima of the co-design differ by ≥ 1e-3."""
 START_GIVE_UP = {"max_restorations": 6, "max_restoration_iterations": 10}
-"""When the search gives up on a grid or random start (:mod:`flapopt.ocp.restoration`): as Ipopt's restoration phase
-begins for the 6th time, or when one restoration phase takes more than 10 iterations. Many cold starts over a
-design box cannot reach a feasible point (a wing near or below its resonance deflects beyond the peak bound, and no
-feasible wing lies between it and the stiff side); Ipopt needs 40–300 iterations to call them infeasible, 60 % of
-a scale study's solve time. Measured 2026-12-21 on every cold start of the scale study (fast and full, three
-insects) and of ``problems/wing_design.py``: the starts that converged had at most 4 restoration phases of at most
-3 iterations, every start Ipopt called infeasible had a phase of 11 or more iterations or 4 or more phases. A start
-within both limits is solved exactly as without them (``tests/test_restoration_limit.py``)."""
+"""When :func:`search` gives up on a grid or random start (:mod:`flapopt.ocp.restoration`; ``give_up=None`` solves
+every start to Ipopt's own end): as Ipopt's restoration phase begins for the 6th time, or when one restoration
+phase takes more than 10 iterations. Many cold starts over a design box cannot reach a feasible point (a wing near
+or below its resonance deflects beyond the peak bound, and no feasible wing lies between it and the stiff side);
+Ipopt takes 40–300 iterations to call them infeasible. Measured 2026-12-21 on the 252 cold starts of the scale
+study (fast and full, three insects) and of ``problems/wing_design.py --materials mylar+cfrp``: 121 did not
+converge, 648 of the 975 CPU-s of all their solves; 121 of the 131 that converged stayed within both limits, and
+each of the other 10 reached a design that starts within the limits reached too, so no search's best design
+changed (its count of starts at the best can be lower). The limits save about 40 % of those solves' CPU.
+A start within both limits is solved bit for bit as without them (``tests/test_restoration_limit.py``)."""
+SWEEP_GIVE_UP = {"max_restorations": 6}
+"""When the trade curves (:func:`mass_curve`, :func:`strain_front`, the deflection sensitivity of
+``problems/wing_design.py``) give up on a warm-started point: as Ipopt's restoration phase begins for the 6th time. A
+curve that marches into an infeasible region (a membrane too thin for the deflection bound, a strain margin no
+wing reaches) otherwise spends 200–500 iterations on each point there and on each bisection retry: 166 of the
+248 CPU-s of ``problems/wing_design.py --materials mylar+cfrp``'s solves (measured 2026-12-21). Of the 99 warm
+solves that converged in that run and in the scale study none had more than one restoration phase (one had a
+phase of 14 iterations, so the phase length is not limited here)."""
 BEST_DESIGNS = 5
 """Distinct designs listed by :func:`search_report` (best first)."""
 HARMONIC = ("roll_amplitude", "pitch_amplitude", "pitch_phase", "deviation_amplitude", "deviation_phase")
@@ -167,7 +177,8 @@ def _record(problem: WingDesignProblem, sol: Solution, design: dict, kin: dict) 
 def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINEMATICS, parameters: dict | None = None,
            refine: bool = True, refine_factor: float = 1.3, refine_intervals: int | None = None, max_iter: int = 400,
            workers: int | None = 1, n_times: int = 1000, branch_points: int | None = None,
-           branch_kinematics=None, confirm: int | None = None, seed: int = 0) -> DesignResult:
+           branch_kinematics=None, confirm: int | None = None, seed: int = 0,
+           give_up: dict | None = START_GIVE_UP) -> DesignResult:
     """The best stable co-designed wing of one problem (see the module notes).
 
     Parameters
@@ -202,11 +213,18 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
         start i with ``kinematics[i % len(kinematics)]``. None (default): the whole grid, in grid order.
     seed : int
         Seed of the random designs (``confirm`` only).
+    give_up : dict, optional
+        When to give up on a start (:data:`START_GIVE_UP`, the keywords ``max_restorations`` and
+        ``max_restoration_iterations`` of :meth:`flapopt.ocp.Collocation.solve`); None: every start runs to Ipopt's
+        own end.
     """
     if not refine_factor > 1.0:
         raise InputError(f"refine_factor must be > 1, got {refine_factor!r}")
     if confirm is not None and (isinstance(confirm, bool) or int(confirm) != confirm or confirm < 1):
         raise InputError(f"confirm must be an integer >= 1 or None, got {confirm!r}")
+    limits = dict(give_up or {})
+    if set(limits) - set(START_GIVE_UP):
+        raise InputError(f"give_up takes {' and '.join(START_GIVE_UP)}, got {sorted(limits)}")
     t0 = time.perf_counter()
     pars = problem.parameters(**(parameters or {}))
     kinematics = [dict(k) for k in kinematics]
@@ -222,7 +240,7 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
     def solve(task):  # the starts are compared by objective and stability; the best is re-checked below
         dv, kin = task
         return problem.solve(problem.start(design=dv, parameters=pars, **kin), parameters=pars, max_iter=max_iter,
-                             recheck=False, **START_GIVE_UP)
+                             recheck=False, **limits)
 
     with progress_bar(f"co-design {problem.material}", total=planned, unit="start") as bar:
         def stop(sols):  # evaluated on the ordered prefix: the outcome depends on the tasks only
@@ -498,7 +516,7 @@ def strain_front(problem: WingDesignProblem, sol: Solution, fractions=(1.0, 0.9,
     base = {k: v for k, v in pars.items() if k != "strain_limit_factor"}
     on = (lambda s: problem.recheck(s) if s.converged else None) if recheck else None
     sols = epsilon_constraint(problem.nlp, "strain_limit_factor", factors, start=sol, parameters=base,
-                              on_solution=on)
+                              on_solution=on, give_up=SWEEP_GIVE_UP)
     rows = []
     for s in sols:
         row = {"strain_limit_factor": s.sweep_value, "success": s.success, "status": s.status}
@@ -538,7 +556,7 @@ def mass_curve(problem: WingDesignProblem, sol: Solution, thicknesses=None, *, p
     elif branch == "down":
         vals = vals[vals <= anchor]
     sols = sweep(problem.nlp, "membrane_thickness", vals, start=sol, how="fix", anchor=anchor,
-                 parameters=dict(sol.parameters), ok=lambda r: r.converged)
+                 parameters=dict(sol.parameters), ok=lambda r: r.converged, give_up=SWEEP_GIVE_UP)
     rows = []
     for s in sols:
         row = {"membrane_thickness_m": s.sweep_value, "converged": s.converged,

@@ -110,7 +110,8 @@ def _changes(nlp, name: str, how: str, value: float) -> dict:
 
 def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = None, anchor: float | None = None,
           parameters: dict | None = None, refine: int = 3, max_iter: int | None = None,
-          on_solution: Callable | None = None, ok: Callable = succeeded, max_failures: int | None = None) -> list:
+          on_solution: Callable | None = None, ok: Callable = succeeded, max_failures: int | None = None,
+          give_up: dict | None = None) -> list:
     """Re-solve along ``values`` of a parameter (its value) or a variable (fixed, or bounded).
 
     Parameters
@@ -131,6 +132,9 @@ def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = N
         ``on_solution(solution)`` after each solve (e.g. to add checks before acceptance).
     ok, max_failures
         As in :func:`continuation` (default: a solution is followed if it is a success).
+    give_up : dict, optional
+        ``max_restorations`` / ``max_restoration_iterations`` of every solve (:meth:`Collocation.solve
+        <flapopt.ocp.Collocation.solve>`): a branch that runs into an infeasible region fails fast.
 
     Returns
     -------
@@ -149,14 +153,17 @@ def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = N
         here = vals[0] if here is None else here
         anchor = float(vals[np.argmin(np.abs(vals - np.asarray(here, float)))])
     base = dict(parameters or {})
+    limits = dict(give_up or {})
+    if set(limits) - {"max_restorations", "max_restoration_iterations"}:
+        raise InputError(f"give_up takes max_restorations and max_restoration_iterations, got {sorted(limits)}")
 
     def step(v, warm):
         ch = _changes(nlp, name, how, v)
         pars = {**base, **ch.pop("parameters", {})}
         if getattr(warm, "nlp", None) is nlp and warm.lam_x is not None:  # a solution of this NLP: primal–dual
-            sol = nlp.solve(parameters=pars or None, warm=warm, max_iter=max_iter, **ch)
+            sol = nlp.solve(parameters=pars or None, warm=warm, max_iter=max_iter, **ch, **limits)
         else:  # a start vector, a solution of another grid, or nothing
-            sol = nlp.solve(parameters=pars or None, guess=warm, max_iter=max_iter, **ch)
+            sol = nlp.solve(parameters=pars or None, guess=warm, max_iter=max_iter, **ch, **limits)
         sol.record_sweep_value(v)
         if on_solution is not None:
             on_solution(sol)
@@ -168,13 +175,15 @@ def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = N
 
 def epsilon_constraint(nlp, name: str, bounds: Sequence[float], *, start, sense: str = "abs",
                        parameters: dict | None = None, max_iter: int | None = None,
-                       on_solution: Callable | None = None) -> list:
+                       on_solution: Callable | None = None, give_up: dict | None = None) -> list:
     """Pareto front of (objective, ``name``) by the ε-constraint method.
 
     ``name`` (a static variable, or a parameter that bounds a constraint of the problem) is
     limited by each ε in turn — |·| ≤ ε (``"abs"``), · ≤ ε (``"upper"``), · ≥ ε (``"lower"``),
     or set to ε (parameters) — from the loosest to the tightest, each solve warm-started from
     the previous one, the first from ``start``.
+
+    ``give_up`` as in :func:`sweep`.
 
     Returns
     -------
@@ -186,6 +195,6 @@ def epsilon_constraint(nlp, name: str, bounds: Sequence[float], *, start, sense:
     if not eps:
         raise InputError("epsilon_constraint needs at least one bound")
     sols = sweep(nlp, name, eps, start=start, how=how, anchor=eps[0], parameters=parameters, refine=0,
-                 max_iter=max_iter, on_solution=on_solution)
+                 max_iter=max_iter, on_solution=on_solution, give_up=give_up)
     order = {e: i for i, e in enumerate(eps)}
     return sorted(sols, key=lambda s: order[s.sweep_value])
