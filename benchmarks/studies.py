@@ -55,6 +55,10 @@ ROWS: dict[str, dict] = {
                                "pitch_amplitude_deg")},
     "wing_design": {"argv": ["problems/wing_design.py", "--out", "{out}"], "target": 0.3,
                     "result": ("power_rms_W", "power_rms_rigid_W", "compliance_ratio")},
+    # the baseline's deflection bound was the RMS one (the peak bound is today's default): the same problem
+    "wing_design-rms": {"argv": ["problems/wing_design.py", "--out", "{out}"], "target": 0.3,
+                        "result": ("power_rms_W", "power_rms_rigid_W", "compliance_ratio"),
+                        "new_extra": ["--deflection-bound", "rms"]},
     "passive_pitch": {"argv": ["problems/passive_pitch.py", "--out", "{out}"], "target": 0.5,
                       "result": ("power_rms_W", "hinge_stiffness_Nm_per_rad"),
                       # the baseline had no stability constraint: the same problem is the unconstrained one

@@ -47,3 +47,19 @@ def test_solve_many_workers_in_a_study_process_have_the_default_sigterm(osc):
 
     (out, _) = run_forked([study, lambda: None], workers=2)
     assert out[:2] == [True, True]
+
+
+def test_preload_imports_before_the_fork_so_children_share_the_modules():
+    import subprocess
+    import sys
+
+    # a fresh interpreter: the module is not imported before preload, and a forked child finds it imported
+    code = ("import sys\n"
+            "from flapopt.studies.runner import preload, run_forked\n"
+            "assert 'flapopt.fem.plate' not in sys.modules\n"
+            "preload(['flapopt.fem.plate'], figures=True)\n"
+            "import matplotlib\n"
+            "print(matplotlib.get_backend().lower())\n"
+            "print(run_forked([lambda: 'flapopt.fem.plate' in sys.modules, lambda: 1], workers=2))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
+    assert out.split() == ["agg", "[True,", "1]"]

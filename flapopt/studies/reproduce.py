@@ -53,7 +53,6 @@ class Context:
 
 def _dump(path: pathlib.Path, obj) -> None:
     """Write study data as JSON (arrays as lists)."""
-
     def conv(o):
         if isinstance(o, dict):
             return {str(k): conv(v) for k, v in o.items()}
@@ -702,11 +701,13 @@ def run_studies(names, ctx: Context, *, progress: bool | None = None, workers: i
     """
     from flapopt.ocp.parallel import default_workers
     from flapopt.progress import progress as bar
-    from flapopt.studies.runner import run_forked
+    from flapopt.studies.runner import preload, run_forked
 
     ctx.out.mkdir(parents=True, exist_ok=True)
     names = list(names)
     workers = default_workers() if workers is None else max(1, int(workers))
+    if workers > 1 and len(names) > 1:  # what every study's process would import again
+        preload(("flapopt.studies.ch2_modal", "flapopt.design.wing_design", "flapopt.fem.plate"), figures=ctx.figures)
     order = sorted(names, key=lambda n: LONGEST_FIRST.index(n) if n in LONGEST_FIRST else len(LONGEST_FIRST)) \
         if workers > 1 else names
     done: dict[str, StudyResult] = {}

@@ -25,7 +25,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import wait
 
-__all__ = ["Forked", "TaskFailed", "run_forked", "start_forked"]
+__all__ = ["Forked", "TaskFailed", "preload", "run_forked", "start_forked"]
 
 
 class TaskFailed(RuntimeError):
@@ -52,6 +52,21 @@ def _child(fn: Callable, conn) -> None:
     except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable result
         conn.send(("error", f"result not transferable: {type(exc).__name__}: {exc}", ""))
     conn.close()
+
+
+def preload(modules: Sequence[str], *, figures: bool = False) -> None:
+    """Import ``modules`` here (and matplotlib's pyplot on Agg with ``figures``) before forking: every forked child
+    shares them copy-on-write instead of importing them again (casadi, scipy, the model, matplotlib). Measured
+    2026-12-21, ``flapopt reproduce --fast`` of seven short studies, warm caches: 9.0 against 11.6 CPU-s, the same
+    wall time (6.2 s)."""
+    import importlib
+
+    for m in modules:
+        importlib.import_module(m)
+    if figures:
+        from flapopt.plotting import pyplot
+
+        pyplot()
 
 
 def run_forked(tasks: Sequence[Callable], *, workers: int, on_done: Callable[[int, object], None] | None = None,
