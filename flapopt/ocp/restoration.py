@@ -28,7 +28,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["STOPPED_STATUS", "RestorationLimit"]
+__all__ = ["STOPPED_STATUS", "RestorationLimit", "limit_options", "stop_reason"]
 
 STOPPED_STATUS = "Restoration_Limit_Reached"
 """Status of a solve this callback stopped (a failed solve: not converged)."""
@@ -104,3 +104,16 @@ def limit_options(iterations: int | None) -> dict:
     """The Ipopt option that bounds one restoration phase to ``iterations`` successive iterations (None: no bound);
     Ipopt ends such a solve with ``Maximum_Iterations_Exceeded`` before its iteration limit."""
     return {} if iterations is None else {"ipopt.max_resto_iter": int(iterations)}
+
+
+def stop_reason(callback: RestorationLimit | None, limits: tuple, status: str, iterations: int,
+                max_iter: int) -> str | None:
+    """Why a solve with ``limits`` = (max_restorations, max_restoration_iterations) was stopped by them, or None.
+
+    ``callback`` is the solve's :class:`RestorationLimit` (None without a phase limit); Ipopt ends a phase that is
+    too long with ``Maximum_Iterations_Exceeded`` before ``max_iter``, the solve's iteration limit."""
+    if callback is not None and callback.stopped:
+        return f"restoration phase {callback.phases_begun} began (max_restorations {limits[0]})"
+    if limits[1] is not None and status == "Maximum_Iterations_Exceeded" and iterations < max_iter:
+        return f"a restoration phase took more than {limits[1]} iterations (max_restoration_iterations)"
+    return None

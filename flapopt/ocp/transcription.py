@@ -38,7 +38,7 @@ from flapopt.ocp.kernels import MODES, Kernels
 from flapopt.ocp.layout import Layout
 from flapopt.ocp.ranges import check_parameter_range
 from flapopt.ocp.regrid import transfer_multipliers
-from flapopt.ocp.restoration import STOPPED_STATUS, RestorationLimit, limit_options
+from flapopt.ocp.restoration import STOPPED_STATUS, RestorationLimit, limit_options, stop_reason
 from flapopt.ocp.schemes import CollocationScheme
 from flapopt.ocp.solution import Solution
 
@@ -586,17 +586,13 @@ class Collocation:
         elapsed = time.perf_counter() - t0
         out = Solution.from_nlp(self, sol, stats, c, lbw, ubw, elapsed)
         if limits is not None:
-            cap = int(self.options["ipopt.max_iter"]) if max_iter is None else int(max_iter)
             if limit is not None:
                 out.add_stats(restoration_phases=limit.phases_begun)
-            if limit is not None and limit.stopped:
+            cap = int(self.options["ipopt.max_iter"]) if max_iter is None else int(max_iter)
+            why = stop_reason(limit, limits, out.status, out.iterations, cap)
+            if why is not None:
                 out.mark_failed(STOPPED_STATUS)
-                out.add_stats(stopped=f"restoration phase {limit.phases_begun} began (max_restorations "
-                                      f"{limits[0]})")
-            elif out.status == "Maximum_Iterations_Exceeded" and out.iterations < cap:
-                out.mark_failed(STOPPED_STATUS)
-                out.add_stats(stopped=f"a restoration phase took more than {limits[1]} iterations "
-                                      "(max_restoration_iterations)")
+                out.add_stats(stopped=why)
         return out
 
     def _solve_fatrop(self, w0, c, lbw, ubw, max_iter, parameters, bnd) -> Solution:
