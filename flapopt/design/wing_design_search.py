@@ -46,6 +46,7 @@ from flapopt.errors import InputError
 from flapopt.fem.design_map import progress_bar
 from flapopt.ocp import Solution, epsilon_constraint, sweep
 from flapopt.ocp.parallel import solve_many
+from flapopt.ocp.restoration import give_up_limits
 
 START_KINEMATICS = ({"roll_amplitude": 60 * DEG, "pitch_amplitude": 45 * DEG, "pitch_phase": math.pi / 2},
                     {"roll_amplitude": 60 * DEG, "pitch_amplitude": 60 * DEG, "pitch_phase": math.pi / 2},
@@ -222,9 +223,7 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
         raise InputError(f"refine_factor must be > 1, got {refine_factor!r}")
     if confirm is not None and (isinstance(confirm, bool) or int(confirm) != confirm or confirm < 1):
         raise InputError(f"confirm must be an integer >= 1 or None, got {confirm!r}")
-    limits = dict(give_up or {})
-    if set(limits) - set(START_GIVE_UP):
-        raise InputError(f"give_up takes {' and '.join(START_GIVE_UP)}, got {sorted(limits)}")
+    limits = give_up_limits(give_up)
     t0 = time.perf_counter()
     pars = problem.parameters(**(parameters or {}))
     kinematics = [dict(k) for k in kinematics]

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from flapopt.errors import InputError
+from flapopt.ocp.restoration import give_up_limits
 
 HOW = ("parameter", "fix", "upper", "lower", "abs")
 
@@ -153,9 +154,7 @@ def sweep(nlp, name: str, values: Sequence[float], *, start, how: str | None = N
         here = vals[0] if here is None else here
         anchor = float(vals[np.argmin(np.abs(vals - np.asarray(here, float)))])
     base = dict(parameters or {})
-    limits = dict(give_up or {})
-    if set(limits) - {"max_restorations", "max_restoration_iterations"}:
-        raise InputError(f"give_up takes max_restorations and max_restoration_iterations, got {sorted(limits)}")
+    limits = give_up_limits(give_up)
 
     def step(v, warm):
         ch = _changes(nlp, name, how, v)

@@ -28,8 +28,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["STOPPED_STATUS", "RestorationLimit", "limit_options", "stop_reason"]
+__all__ = ["GIVE_UP_KEYS", "STOPPED_STATUS", "RestorationLimit", "give_up_limits", "limit_options", "stop_reason"]
 
+GIVE_UP_KEYS = ("max_restorations", "max_restoration_iterations")
+"""The keywords of a ``give_up`` dict (:meth:`flapopt.ocp.Collocation.solve`'s limits)."""
 STOPPED_STATUS = "Restoration_Limit_Reached"
 """Status of a solve this callback stopped (a failed solve: not converged)."""
 
@@ -117,3 +119,14 @@ def stop_reason(callback: RestorationLimit | None, limits: tuple, status: str, i
     if limits[1] is not None and status == "Maximum_Iterations_Exceeded" and iterations < max_iter:
         return f"a restoration phase took more than {limits[1]} iterations (max_restoration_iterations)"
     return None
+
+
+def give_up_limits(give_up: dict | None) -> dict:
+    """``give_up`` (None or a dict of :data:`GIVE_UP_KEYS`) as keywords of ``Collocation.solve``; other keys are
+    refused."""
+    from flapopt.errors import InputError
+
+    limits = dict(give_up or {})
+    if set(limits) - set(GIVE_UP_KEYS):
+        raise InputError(f"give_up takes {' and '.join(GIVE_UP_KEYS)}, got {sorted(limits)}")
+    return limits
