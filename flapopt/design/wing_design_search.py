@@ -103,9 +103,12 @@ class DesignResult:
     coarse, coarse_problem : Solution, WingDesignProblem
         The best start at the search's grid and map, before the refinement.
     starts_planned : int
-        Starts the search could have run (the grid's number; fewer ran when ``confirm`` stopped it).
+        Starts the search could have run (the grid's number less ``starts_skipped``; fewer ran when ``confirm``
+        stopped it).
     confirm : int or None
         The stopping rule's count (None: every planned start ran).
+    starts_skipped : int
+        Grid or random starts left out by ``min_frequency_ratio`` (:func:`search`).
     """
 
     material: str
@@ -119,6 +122,7 @@ class DesignResult:
     coarse_problem: WingDesignProblem | None = None
     starts_planned: int = 0
     confirm: int | None = None
+    starts_skipped: int = 0
 
     @property
     def success(self) -> bool:
@@ -179,7 +183,7 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
            refine: bool = True, refine_factor: float = 1.3, refine_intervals: int | None = None, max_iter: int = 400,
            workers: int | None = 1, n_times: int = 1000, branch_points: int | None = None,
            branch_kinematics=None, confirm: int | None = None, seed: int = 0,
-           give_up: dict | None = START_GIVE_UP) -> DesignResult:
+           give_up: dict | None = START_GIVE_UP, min_frequency_ratio: float | None = None) -> DesignResult:
     """The best stable co-designed wing of one problem (see the module notes).
 
     Parameters
@@ -218,6 +222,12 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
         When to give up on a start (:data:`START_GIVE_UP`, the keywords ``max_restorations`` and
         ``max_restoration_iterations`` of :meth:`flapopt.ocp.Collocation.solve`); None: every start runs to Ipopt's
         own end.
+    min_frequency_ratio : float, optional
+        Leave out the grid (or random) start designs whose first natural frequency, from the design map at the
+        start design, is below this × the wingbeat frequency (:func:`stiff_designs`); None (default): every start.
+        Under the peak deflection bound a buildable start below resonance almost never becomes feasible
+        (:data:`flapopt.studies.scale_study.STIFF_GRID_RATIO` has the data); the abstract knob's can
+        (:data:`STIFF_START_RATIO`), so this is a per-study choice, not a default.
     """
     if not refine_factor > 1.0:
         raise InputError(f"refine_factor must be > 1, got {refine_factor!r}")
@@ -233,6 +243,8 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
     else:
         tasks = [(dv, dict(kinematics[i % len(kinematics)]))
                  for i, dv in enumerate(random_designs(problem, len(grid) * len(kinematics), seed, pars))]
+    kept = stiff_designs(problem, [dv for dv, _ in tasks], min_frequency_ratio, pars)
+    skipped, tasks = len(tasks) - len(kept), [tasks[i] for i in kept]
     planned = len(tasks)
     minimum = len(kinematics)
 
@@ -257,7 +269,7 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
     stable = [c for c in cands if c["stable"]]
     if not stable:
         return DesignResult(problem.material, problem, None, None, cands, 0, time.perf_counter() - t0,
-                            starts_planned=planned, confirm=confirm)
+                            starts_planned=planned, confirm=confirm, starts_skipped=skipped)
     best_c = min(stable, key=lambda c: c["objective"])
     best, prob, n_ref = best_c["result"], problem, 0
     coarse = best
@@ -265,7 +277,7 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
         best, prob, n_ref = _refine(problem, best, pars, refine_factor, max_iter, refine_intervals)
     summary = summarise(prob, best, n_times=n_times)
     return DesignResult(problem.material, prob, best, summary, cands, n_ref, time.perf_counter() - t0, coarse,
-                        problem, starts_planned=planned, confirm=confirm)
+                        problem, starts_planned=planned, confirm=confirm, starts_skipped=skipped)
 
 
 def random_designs(problem: WingDesignProblem, count: int, seed: int, parameters: dict | None = None) -> list[dict]:
@@ -273,6 +285,31 @@ def random_designs(problem: WingDesignProblem, count: int, seed: int, parameters
     rng = np.random.default_rng(seed)
     box = start_box(problem, parameters)
     return [{k: float(lo * (hi / lo) ** rng.uniform()) for k, (lo, hi) in box.items()} for _ in range(count)]
+
+
+def stiff_designs(problem: WingDesignProblem, designs: list[dict], min_ratio: float | None,
+                  parameters: dict | None = None) -> list[int]:
+    """Indices of the designs whose first natural frequency ω₁ (the design map's,
+    :meth:`WingDesignProblem.evaluate_structure`) is at least ``min_ratio`` × the wingbeat frequency ω, in their
+    order; if none is, those of the highest ω₁ (a search always runs). ``min_ratio`` None: every design.
+
+    Raises
+    ------
+    InputError
+        ``min_ratio`` not a finite number ≥ 0, or a problem without elastic modes (nothing to compare).
+    """
+    if min_ratio is None:
+        return list(range(len(designs)))
+    if isinstance(min_ratio, bool) or not isinstance(min_ratio, (int, float)) or not 0.0 <= min_ratio < math.inf:
+        raise InputError(f"min_frequency_ratio must be a finite number >= 0 or None, got {min_ratio!r}")
+    if not problem.n_modes:
+        raise InputError(f"min_frequency_ratio needs a design with elastic modes; {problem.material!r} has none")
+    omega = 2 * math.pi * (parameters or problem.parameters())["frequency_hz"]
+    w1 = np.array([float(problem.evaluate_structure(dv)["omega"][0]) for dv in designs])
+    keep = np.flatnonzero(w1 >= min_ratio * omega)
+    if not keep.size and w1.size:
+        keep = np.flatnonzero(w1 == w1.max())
+    return keep.tolist()
 
 
 def same_design(a: dict, b: dict, rtol: dict = SAME_DESIGN_RTOL) -> bool:
@@ -314,7 +351,8 @@ def search_report(result: DesignResult, *, best: int = BEST_DESIGNS) -> dict:
 
     Returns
     -------
-    dict: ``starts_run``, ``starts_planned``, ``confirm``, ``starts_converged``, ``starts_stable``,
+    dict: ``starts_run``, ``starts_planned``, ``starts_skipped`` (left out by ``min_frequency_ratio``), ``confirm``,
+    ``starts_converged``, ``starts_stable``,
     ``starts_at_best`` (stable starts at the best design, :data:`SAME_DESIGN_RTOL`), ``tolerance``,
     ``best_designs`` (the best ``best`` distinct stable designs at the search's grid and map: material, design
     in m and µm, P_RMS (NLP, W), wing mass, ω_k/2π, starts that reached it, first start), and
@@ -339,7 +377,8 @@ def search_report(result: DesignResult, *, best: int = BEST_DESIGNS) -> dict:
             cur = c
         curve.append(math.nan if cur is None else cur["power_rms_nlp_W"])
     return {"material": result.material, "starts_run": len(cands), "starts_planned": result.starts_planned,
-            "confirm": result.confirm, "starts_converged": sum(bool(c["converged"]) for c in cands),
+            "starts_skipped": result.starts_skipped, "confirm": result.confirm,
+            "starts_converged": sum(bool(c["converged"]) for c in cands),
             "starts_stable": sum(bool(c["stable"]) for c in cands), "starts_at_best": designs[0]["count"] if designs
             else 0, "tolerance": dict(SAME_DESIGN_RTOL), "best_designs": rows, "best_power_by_start": curve,
             "power_by_start": [c["power_rms_nlp_W"] if c["stable"] else math.nan for c in cands],

@@ -13,7 +13,8 @@ every node (the validity limit of the linear modal model; the RMS bound of befor
 ``abstract``   the seed's knob: the wing's own mode shapes with ω₁ free (every modulus scaled; mass fixed);
 ``buildable``  membrane thickness and a leading-edge vein diameter of insect cuticle and vein (the
                shipped materials table) in the insect's default box
-               (:func:`flapopt.design.wing_structure.default_box`), the wings' own mass carried.
+               (:func:`flapopt.design.wing_structure.default_box`), the wings' own mass carried; the search
+               starts from the grid designs above resonance only (:data:`STIFF_GRID_RATIO`).
 
 Savings are 1 − P_RMS/P_RMS,rigid optimum; Λ is against the same wing made rigid on the same kinematics.
 :func:`run` returns the numbers; :func:`flapopt.studies.reproduce.study_scale` turns them into rows.
@@ -81,6 +82,19 @@ about 3× slower per solve and compile nothing; both evaluate the same NLP (same
 scaling, ``docs/performance.md``), so the optima agree to round-off."""
 
 
+STIFF_GRID_RATIO = 1.0
+"""The buildable search starts only from grid designs whose first natural frequency (design map) is at least this ×
+the wingbeat frequency (``min_frequency_ratio`` of :func:`flapopt.design.wing_design_search.search`). Under the
+peak deflection bound a wing below its resonance deflects beyond 0.1 R, and stiffening it to feasibility crosses
+the resonance, where the deflection peaks; Ipopt then ends in its restoration phase. Measured 2026-12-21 on every
+buildable grid start of this study (three insects, fast and full: 120 starts, with the search's give-up limits):
+of the 84 starts with ω₁ < ω one converged (the hawkmoth's at ω₁ = 0.88 ω, to the design that four starts above
+resonance reached too); of the 36 with ω₁ ≥ ω, 22 converged, and for each insect and variant the start of the
+best objective is among them, so the study's numbers stay the same bit for bit. The starts left out had cost
+191 of the full study's 355 solve CPU-s. The abstract knob keeps its whole grid: there a start below
+resonance can reach the best optimum (:data:`flapopt.design.wing_design_search.STIFF_START_RATIO`)."""
+
+
 def insect(name: str, fast: bool = False, deflection_bound: str | None = None) -> dict:
     """The rigid, abstract and buildable optima of one insect (one entry of :func:`run`); ``deflection_bound``
     replaces DesignSpec's default (the peak bound), e.g. "rms" for the bound of before."""
@@ -107,7 +121,8 @@ def insect(name: str, fast: bool = False, deflection_bound: str | None = None) -
                                      map_options=cfg["map_options"], kernels=KERNELS),
                    levels=cfg["levels_buildable"],
                    kinematics=[START_KINEMATICS[i] for i in cfg["kinematics_buildable"]],
-                   refine=cfg["refine"], refine_intervals=cfg["intervals"], n_times=cfg["n_times"])
+                   refine=cfg["refine"], refine_intervals=cfg["intervals"], n_times=cfg["n_times"],
+                   min_frequency_ratio=STIFF_GRID_RATIO)
     # how much of the rigid wing's power is inertial (the conjecture's mechanism)
     pb, sol = rigid.problem, rigid.best
     r = pb.recheck(sol, n_times=cfg["n_times"])["wingbeat"].series
