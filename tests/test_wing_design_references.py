@@ -162,3 +162,21 @@ def test_mass_curves_in_parallel_are_the_sequential_curve(design):
         if a["converged"]:
             assert a["power_rms_W"] == pytest.approx(b["power_rms_W"], rel=1e-12)
             assert a["design"] == pytest.approx(b["design"], rel=1e-12)
+
+
+def test_the_refinement_solves_with_interpreted_kernels_unless_the_problem_names_its_own(hawkmoth, design):
+    """Each refined box is a new NLP solved one to three times: no C compile for it (the default); a problem that
+    names its kernels keeps them."""
+    from flapopt.design.wing_design_search import _refine
+
+    assert design.best is not None
+    pars = dict(design.best.parameters)
+    sol, prob, n = _refine(design.problem, design.best, pars, 1.3, 400, None)
+    assert n >= 1 and prob is not design.problem and prob.nlp.mode == "interpreted"
+    d0, d1 = design.problem.design_of(design.best), prob.design_of(sol)
+    f = 1.3 ** n  # each refinement moves at most one box half-width
+    assert sol.converged and all(d0[k] / f <= d1[k] <= d0[k] * f for k in d0)
+    own = WingDesignProblem(hawkmoth, "mylar+cfrp", box=BOX, intervals=20, mesh_size=H,
+                            spec=DesignSpec(deflection_bound="rms"), kernels="expanded")
+    _, prob2, _ = _refine(own, design.best, pars, 1.3, 400, None)
+    assert prob2.nlp.mode == "expanded"

@@ -484,10 +484,14 @@ def _branch(problem: WingDesignProblem, pars: dict, kin: dict, points: int, max_
 
 def _refine(problem: WingDesignProblem, sol: Solution, pars: dict, factor: float, max_iter: int,
             intervals: int | None):
-    """Re-solve on a design map of a small box around ``sol``'s design (re-centred if it hits its edge)."""
+    """Re-solve on a design map of a small box around ``sol``'s design (re-centred if it hits its edge), with
+    interpreted kernels unless the problem names its own (each refined box is a new NLP solved one to three times:
+    its C compile took about 11 s, the solve about 1 s; the two kinds agree to round-off)."""
     full = {v.name: (v.lower, v.upper) for v in problem.source.variables}
     cur, prob, n = sol, problem, 0
     extra = {} if intervals is None else {"intervals": int(intervals)}
+    if problem._options.get("kernels") is None:  # solved once to three times: a C compile would cost more
+        extra["kernels"] = "interpreted"
     for _ in range(3):
         design = prob.design_of(cur)
         box = {k: (max(lo, design[k] / factor), min(hi, design[k] * factor)) for k, (lo, hi) in full.items()}
