@@ -180,3 +180,15 @@ def test_the_refinement_solves_with_interpreted_kernels_unless_the_problem_names
                             spec=DesignSpec(deflection_bound="rms"), kernels="expanded")
     _, prob2, _ = _refine(own, design.best, pars, 1.3, 400, None)
     assert prob2.nlp.mode == "expanded"
+
+
+def test_a_mass_curve_point_is_solved_within_its_iteration_limit(design, monkeypatch):
+    """Every point's solve is held to MASS_CURVE_MAX_ITER: with a limit of 2 the points away from the anchor cannot
+    converge (a warm start at another thickness needs more), with the default they do."""
+    import flapopt.design.wing_design_search as wds
+
+    pb, sol = design.coarse_problem, design.coarse
+    full = wds.mass_curve(pb, sol, points=4)
+    monkeypatch.setattr(wds, "MASS_CURVE_MAX_ITER", 2)
+    held = wds.mass_curve(pb, sol, points=4)
+    assert sum(r["converged"] for r in held) < sum(r["converged"] for r in full)

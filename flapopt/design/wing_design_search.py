@@ -77,6 +77,14 @@ wing reaches) otherwise spends 200–500 iterations on each point there and on e
 248 CPU-s of ``problems/wing_design.py --materials mylar+cfrp``'s solves (measured 2026-12-21). Of the 99 warm
 solves that converged in that run and in the scale study none had more than one restoration phase (one had a
 phase of 14 iterations, so the phase length is not limited here)."""
+MASS_CURVE_MAX_ITER = 200
+"""Ipopt iterations of one point of :func:`mass_curve` (a warm start from the neighbouring thickness; a point that
+fails is retried through bisections of the step). Of the 92 mass-curve solves of ``problems/wing_design.py
+--deflection-bound rms`` (five material pairs, measured 2026-12-21) the 34 that failed cost 185 of their 264 CPU-s,
+most after 200–500 iterations; the converged ones took 5–177 iterations but three (337–385). With this limit
+the run's summary — every mass curve, the design, the references, the strain front — is identical bit for bit,
+with the RMS bound and with the default peak bound, and the RMS run took 3 min 36 s instead of 4 min 54 s
+(warm caches, two workers)."""
 BEST_DESIGNS = 5
 """Distinct designs listed by :func:`search_report` (best first)."""
 HARMONIC = ("roll_amplitude", "pitch_amplitude", "pitch_phase", "deviation_amplitude", "deviation_phase")
@@ -575,7 +583,8 @@ def strain_front(problem: WingDesignProblem, sol: Solution, fractions=(1.0, 0.9,
 def mass_curve(problem: WingDesignProblem, sol: Solution, thicknesses=None, *, points: int = 9,
                branch: str = "both") -> list[dict]:
     """P_RMS against wing mass: the membrane thickness fixed along a grid across the box (strut, kinematics
-    re-optimised), continued from ``sol`` (:func:`flapopt.ocp.sweep`).
+    re-optimised), continued from ``sol`` (:func:`flapopt.ocp.sweep`), each point within
+    :data:`MASS_CURVE_MAX_ITER` iterations (a failed point is retried by bisection of the step).
 
     The continuation marches up and down from the grid value nearest to ``sol``'s thickness (the anchor), each
     direction warm-started from the anchor's solve; ``branch="up"`` / ``"down"`` returns one direction only (with
@@ -598,7 +607,8 @@ def mass_curve(problem: WingDesignProblem, sol: Solution, thicknesses=None, *, p
     elif branch == "down":
         vals = vals[vals <= anchor]
     sols = sweep(problem.nlp, "membrane_thickness", vals, start=sol, how="fix", anchor=anchor,
-                 parameters=dict(sol.parameters), ok=lambda r: r.converged, give_up=SWEEP_GIVE_UP)
+                 parameters=dict(sol.parameters), ok=lambda r: r.converged, give_up=SWEEP_GIVE_UP,
+                 max_iter=MASS_CURVE_MAX_ITER)
     rows = []
     for s in sols:
         row = {"membrane_thickness_m": s.sweep_value, "converged": s.converged,
