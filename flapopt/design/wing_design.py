@@ -280,6 +280,11 @@ class WingDesignProblem(HoverSkeleton):
         self.reference_mass, self.reference_frequency = self.flier.body_mass, self.flier.frequency
         self._build(intervals, degree, ipopt_options=ipopt_options, kernels=kernels)
 
+    @property
+    def kernels(self) -> str | None:
+        """The ``kernels`` option the problem was built with (None: :class:`flapopt.ocp.Collocation`'s default)."""
+        return self._options["kernels"]
+
     def with_box(self, box: dict, **changes) -> WingDesignProblem:
         """The same problem (wing, materials, spec, grid) on another design box (``design="structure"``);
         ``changes`` replace constructor options (e.g. ``intervals``)."""

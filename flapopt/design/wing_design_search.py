@@ -498,7 +498,7 @@ def _refine(problem: WingDesignProblem, sol: Solution, pars: dict, factor: float
     full = {v.name: (v.lower, v.upper) for v in problem.source.variables}
     cur, prob, n = sol, problem, 0
     extra = {} if intervals is None else {"intervals": int(intervals)}
-    if problem._options.get("kernels") is None:  # solved once to three times: a C compile would cost more
+    if problem.kernels is None:  # solved once to three times: a C compile would cost more
         extra["kernels"] = "interpreted"
     for _ in range(3):
         design = prob.design_of(cur)
