@@ -313,7 +313,12 @@ def stiff_designs(problem: WingDesignProblem, designs: list[dict], min_ratio: fl
     if not problem.n_modes:
         raise InputError(f"min_frequency_ratio needs a design with elastic modes; {problem.material!r} has none")
     omega = 2 * math.pi * (parameters or problem.parameters())["frequency_hz"]
-    w1 = np.array([float(problem.evaluate_structure(dv)["omega"][0]) for dv in designs])
+    seen: dict = {}  # the grid repeats each design once per start kinematics: evaluate the map once per design
+    for dv in designs:
+        key = tuple(sorted(dv.items()))
+        if key not in seen:
+            seen[key] = float(problem.evaluate_structure(dv)["omega"][0])
+    w1 = np.array([seen[tuple(sorted(dv.items()))] for dv in designs])
     keep = np.flatnonzero(w1 >= min_ratio * omega)
     if not keep.size and w1.size:
         keep = np.flatnonzero(w1 == w1.max())
