@@ -75,6 +75,7 @@ from flapopt.design.wing_design_search import (
     search,
     search_report,
     strain_front,
+    warm_caches,
 )
 from flapopt.design.wing_structure import MATERIAL_PAIRS
 from flapopt.errors import InputError
@@ -196,9 +197,13 @@ def _parameters(args) -> dict:
             "peak_deflection_limit": args.peak_deflection_limit_over_span}
 
 
+def _reference_options(design, spec, args) -> dict:
+    return {"design": design, "spec": spec, "intervals": args.intervals, "degree": args.degree,
+            "mesh_size": args.mesh_size_mm * 1e-3}
+
+
 def _reference(defn, design, spec, args):
-    pb = WingDesignProblem(defn, design=design, spec=spec, intervals=args.intervals, degree=args.degree,
-                           mesh_size=args.mesh_size_mm * 1e-3)
+    pb = WingDesignProblem(defn, **_reference_options(design, spec, args))
     return search(pb, levels=args.levels if design == "stiffness" else 1, kinematics=KINEMATICS,
                   workers=args.workers, parameters=_parameters(args))
 
@@ -227,6 +232,12 @@ def main(argv=None) -> int:
     out = output_directory(args.out if args.out is not None else default_out(defn, args))
     pending = {}  # path -> text: the definition files are written with the summary, at the end
 
+    # 0. the design maps, FE modes and compiled kernels of every problem below, built in parallel (disk caches)
+    options = {"spec": spec, "intervals": args.search_intervals, "degree": args.degree,
+               "mesh_size": args.mesh_size_mm * 1e-3}
+    warm_caches(defn, [_reference_options(d, spec, args) for d in ("rigid", "stiffness")]
+                + [{"materials": p, **options} for p in args.pairs], workers=args.workers)
+
     # 1. the baselines: the rigid wing and the abstract ω₁ knob (own FE modes, every modulus scaled)
     rigid = _reference(defn, "rigid", spec, args)
     abstract = _reference(defn, "stiffness", spec, args)
@@ -239,10 +250,9 @@ def main(argv=None) -> int:
     p_abs = base["abstract_optimum"]["power_rms_W"] if base["abstract_optimum"] else math.nan
 
     # 2. every material pair: search (stopped when its best is confirmed), refine, re-check; ranked
-    ranking = rank_materials(defn, args.pairs, problem_options={
-        "spec": spec, "intervals": args.search_intervals, "degree": args.degree, "mesh_size": args.mesh_size_mm * 1e-3},
-        levels=args.levels, kinematics=KINEMATICS, workers=args.workers, refine_intervals=args.intervals,
-        parameters=_parameters(args), confirm=args.confirm or None, seed=args.seed)
+    ranking = rank_materials(defn, args.pairs, problem_options=options, warm=False, levels=args.levels,
+                             kinematics=KINEMATICS, workers=args.workers, refine_intervals=args.intervals,
+                             parameters=_parameters(args), confirm=args.confirm or None, seed=args.seed)
     rows, searches = [], {}
     for res in ranking:
         row = _row(res)
@@ -294,9 +304,10 @@ def main(argv=None) -> int:
         from flapopt.plotting.modes import mode_shape_figure
         from flapopt.plotting.wing_design import plot_mass_curves, plot_search_convergence, plot_strain_front
 
-        # the trade curves are independent continuations: every one (each direction of a mass curve) in parallel
+        # the trade curves are independent continuations: every one (each direction of a mass curve) in parallel,
+        # the longest first (towards thin membranes most solves fail and are retried: 15-65 s against 1-5 s up)
         items = {r.material: (r.coarse_problem, r.coarse) for r in ranking if r.coarse is not None}
-        tasks = [("up", m) for m in items] + [("down", m) for m in items] + [("strain", None), ("deflection", None)]
+        tasks = [("down", m) for m in items] + [("strain", None), ("deflection", None)] + [("up", m) for m in items]
 
         def trade(task):
             kind, m = task

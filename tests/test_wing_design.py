@@ -314,3 +314,40 @@ def test_the_scripts_default_deflection_bound_is_the_specs_peak_bound():
     assert default.deflection_bound == "peak" and rms.deflection_bound == "rms"
     assert mod.default_out(defn, default) == "results/wing_design"
     assert mod.default_out(defn, rms) == "results/wing_design-rms"
+
+
+def test_ranking_with_workers_is_the_serial_ranking(hawkmoth, ranking):
+    """Two workers: the caches warmed in parallel (:func:`warm_caches`, tested on an empty cache below) and the
+    as-built re-checks run in parallel; every number and verdict is the serial ranking's."""
+    from flapopt.design.wing_design_search import rank_materials
+
+    par = rank_materials(hawkmoth, ["kapton+cfrp", "mylar+cfrp"],
+                         problem_options={"box": BOX, "intervals": 20, "mesh_size": H,
+                                          "spec": DesignSpec(deflection_bound="rms")},
+                         levels=1, kinematics=START, refine_factor=1.15, workers=2)
+    assert [r.material for r in par] == [r.material for r in ranking]
+    for a, b in zip(ranking, par, strict=True):
+        assert a.success == b.success and a.summary == b.summary
+        assert a.best.objective == b.best.objective and a.best.checks == b.best.checks
+        assert a.best.warnings == b.best.warnings
+        assert [c["objective"] for c in a.candidates] == [c["objective"] for c in b.candidates]
+
+
+def test_warm_caches_leave_nothing_to_build(hawkmoth, tmp_path, monkeypatch):
+    """After :func:`warm_caches` with two workers, building the problems here runs no FE and no C compiler."""
+    import flapopt.fem.design_map as dmap
+    import flapopt.ocp.kernels as kernels
+    from flapopt.design.wing_design_search import warm_caches
+
+    monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
+    opts = [{"materials": m, "box": BOX, "intervals": 8, "mesh_size": H} for m in ("kapton+cfrp", "mylar+cfrp")]
+    warm_caches(hawkmoth, opts, workers=2)
+    assert len(list((tmp_path / "design_maps").glob("*.npz"))) == 2  # one map per material, built by the workers
+
+    def fail(*a, **k):
+        raise AssertionError("built again")
+
+    monkeypatch.setattr(dmap, "_build", fail)
+    monkeypatch.setattr(kernels.subprocess, "run", fail)
+    for o in opts:
+        assert WingDesignProblem(hawkmoth, **o).nlp.kernels.mode == "compiled"

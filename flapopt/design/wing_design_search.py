@@ -191,7 +191,8 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
            refine: bool = True, refine_factor: float = 1.3, refine_intervals: int | None = None, max_iter: int = 400,
            workers: int | None = 1, n_times: int = 1000, branch_points: int | None = None,
            branch_kinematics=None, confirm: int | None = None, seed: int = 0,
-           give_up: dict | None = START_GIVE_UP, min_frequency_ratio: float | None = None) -> DesignResult:
+           give_up: dict | None = START_GIVE_UP, min_frequency_ratio: float | None = None,
+           recheck: bool = True) -> DesignResult:
     """The best stable co-designed wing of one problem (see the module notes).
 
     Parameters
@@ -236,6 +237,10 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
         Under the peak deflection bound a buildable start below resonance almost never becomes feasible
         (:data:`flapopt.studies.scale_study.STIFF_GRID_RATIO` has the data); the abstract knob's can
         (:data:`STIFF_START_RATIO`), so this is a per-study choice, not a default.
+    recheck : bool
+        Re-check the best design as built (:func:`flapopt.design.wing_design.summarise`: ``summary`` and the
+        solution's ``checks["as_built"]``); False leaves ``summary`` None for the caller to fill
+        (:func:`rank_materials` runs the re-checks of all pairs in parallel).
     """
     if not refine_factor > 1.0:
         raise InputError(f"refine_factor must be > 1, got {refine_factor!r}")
@@ -283,7 +288,7 @@ def search(problem: WingDesignProblem, *, levels: int = 3, kinematics=START_KINE
     coarse = best
     if refine and problem.design == "structure":
         best, prob, n_ref = _refine(problem, best, pars, refine_factor, max_iter, refine_intervals)
-    summary = summarise(prob, best, n_times=n_times)
+    summary = summarise(prob, best, n_times=n_times) if recheck else None
     return DesignResult(problem.material, prob, best, summary, cands, n_ref, time.perf_counter() - t0, coarse,
                         problem, starts_planned=planned, confirm=confirm, starts_skipped=skipped)
 
@@ -523,8 +528,37 @@ def _refine(problem: WingDesignProblem, sol: Solution, pars: dict, factor: float
     return cur, prob, n
 
 
-def rank_materials(definition, pairs=None, *, problem_options: dict | None = None, **search_options) -> list:
+def warm_caches(definition, options: list[dict], *, workers: int | None = 1) -> None:
+    """Build ``WingDesignProblem(definition, **o)`` for every ``o`` in forked worker processes, for what they leave
+    on disk: the design maps and FE modes (:mod:`flapopt.cache`) and the compiled kernels. The problems built here
+    afterwards load them instead of building them one after another while the other cores wait (a cold hawkmoth
+    material pair: about 6 s of design map and 11-16 s of C compile). The caches hold exact copies, so the
+    problems are the same as without this; with one worker (or one problem) nothing is done.
+    """
+    def build(o) -> None:
+        WingDesignProblem(definition, **o)
+
+    options = [dict(o) for o in options]
+    if len(options) > 1 and workers != 1:
+        parallel_map(build, options, workers=workers)
+
+
+def _recheck_task(item) -> tuple:
+    """(summary, the solution's ``as_built`` check, its warnings) of ``summarise(problem, best)``: plain data, so a
+    worker process can run it."""
+    problem, best, n_times = item
+    summary = summarise(problem, best, n_times=n_times)
+    return summary, best.checks.get("as_built"), list(best.warnings)
+
+
+def rank_materials(definition, pairs=None, *, problem_options: dict | None = None, warm: bool = True,
+                   **search_options) -> list:
     """:func:`search` for every material pair (default all of :data:`MATERIAL_PAIRS`), ranked.
+
+    With several ``workers`` (a :func:`search` option) the problems' caches are first warmed in parallel
+    (:func:`warm_caches`; ``warm=False`` when the caller has done so), and the as-built re-checks of the best designs
+    (fresh FE, CVODES: several seconds each) run in parallel after the searches; the results are those of one
+    :func:`search` per pair.
 
     Returns
     -------
@@ -533,10 +567,21 @@ def rank_materials(definition, pairs=None, *, problem_options: dict | None = Non
     pairs = list(MATERIAL_PAIRS) if pairs is None else list(pairs)
     if not pairs:
         raise InputError("rank_materials needs at least one material pair")
+    workers = search_options.get("workers", 1)
+    if warm:
+        warm_caches(definition, [{"materials": p, **(problem_options or {})} for p in pairs], workers=workers)
     out = []
     for pair in pairs:
         prob = WingDesignProblem(definition, pair, **(problem_options or {}))
-        out.append(search(prob, **search_options))
+        out.append(search(prob, **{**search_options, "recheck": False}))
+    todo = [r for r in out if r.best is not None]
+    n_times = search_options.get("n_times", 1000)
+    done = parallel_map(_recheck_task, [(r.problem, r.best, n_times) for r in todo], workers=workers)
+    for r, (summary, check, warnings) in zip(todo, done, strict=True):
+        if check is not None:
+            r.best.checks["as_built"] = check
+        r.best.warnings[:] = warnings
+        r.summary = summary
     return ranked(out)
 
 
@@ -639,9 +684,11 @@ def mass_curves(items: dict, *, workers: int | None = 1, points: int = 9) -> dic
     dict name -> rows, the same rows as ``mass_curve(problem, solution)`` (each direction is its own continuation
     from the anchor, as there).
     """
-    tasks = [(name, b) for name in items for b in ("up", "down")]
-    parts = parallel_map(lambda t: mass_curve(*items[t[0]], points=points, branch=t[1]), tasks, workers=workers)
-    return {name: join_branches(parts[2 * i], parts[2 * i + 1]) for i, name in enumerate(items)}
+    # the longest first: towards thin membranes most solves fail and are retried (15-65 s against 1-5 s up)
+    tasks = [(name, b) for b in ("down", "up") for name in items]
+    parts = dict(zip(tasks, parallel_map(lambda t: mass_curve(*items[t[0]], points=points, branch=t[1]), tasks,
+                                         workers=workers), strict=True))
+    return {name: join_branches(parts[name, "up"], parts[name, "down"]) for name in items}
 
 
 def join_branches(up: list[dict], down: list[dict]) -> list[dict]:

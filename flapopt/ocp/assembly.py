@@ -269,19 +269,24 @@ def assemble(layout: Layout, scheme, pieces: Pieces, kernels=None) -> Assembled:
 
     if kernels is None:
         return done({"x": w, "p": c, "f": J_all, "g": ca.vertcat(g_stage, g_rest)}, {"expand": True})
-    # with kernels: the intervals from (compiled) kernels, the rest differentiated by CasADi
-    R = ca.Function("rest", [w, c], [g_rest, J_rest]).expand()
+    # with kernels: the intervals from (compiled) kernels, the rest differentiated by CasADi. The rows and the
+    # objective of the rest are separate functions: an SX function evaluates every output whichever are used, and
+    # the rows (a design map's polynomial, say) can be most of the work while Ipopt's f and ∇f need only the
+    # objective's share
+    R_g = ca.Function("rest_g", [w, c], [g_rest]).expand()
+    R_f = ca.Function("rest_f", [w, c], [J_rest]).expand()
     lam_r = ca.MX.sym("lam_rest", g_rest.numel())
     sig = ca.MX.sym("sigma")
-    R_jac = ca.Function("rest_jac", [w, c], [ca.jacobian(g_rest, w), ca.gradient(J_rest, w)]).expand()
+    R_jac = ca.Function("rest_jac", [w, c], [ca.jacobian(g_rest, w)]).expand()
+    R_grad = ca.Function("rest_grad", [w, c], [ca.gradient(J_rest, w)]).expand()
     R_hess = ca.Function("rest_hess", [w, c, sig, lam_r],
                          [ca.triu(ca.hessian(sig * J_rest + ca.dot(lam_r, g_rest), w)[0])]).expand()
     gs, fs = kernels.stage_eval(w, c)
-    gr, jr = R(w, c)
+    gr, jr = R_g(w, c), R_f(w, c)
     problem = {"x": w, "p": c, "f": fs + jr, "g": ca.vertcat(gs, gr)}
     gs2, Js, _, _ = kernels.stage_jacobian(w, c)
     fs2, gfs = kernels.stage_gradient(w, c)
-    Jr, gfr = R_jac(w, c)
+    Jr, gfr = R_jac(w, c), R_grad(w, c)
     jac_g = ca.Function("nlp_jac_g", [w, c], [ca.vertcat(gs2, gr), ca.vertcat(Js, Jr)], ["x", "p"], ["g", "jac_g_x"])
     grad_f = ca.Function("nlp_grad_f", [w, c], [fs2 + jr, gfs + gfr], ["x", "p"], ["f", "grad_f_x"])
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", L.rows.ng)
