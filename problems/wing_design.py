@@ -198,8 +198,9 @@ def _parameters(args) -> dict:
 
 
 def _reference_options(design, spec, args) -> dict:
+    # the rigid wing is solved once (one start): interpreted kernels spare a C compile of about 12 s
     return {"design": design, "spec": spec, "intervals": args.intervals, "degree": args.degree,
-            "mesh_size": args.mesh_size_mm * 1e-3}
+            "mesh_size": args.mesh_size_mm * 1e-3, **({"kernels": "interpreted"} if design == "rigid" else {})}
 
 
 def _reference(defn, design, spec, args):
@@ -235,8 +236,8 @@ def main(argv=None) -> int:
     # 0. the design maps, FE modes and compiled kernels of every problem below, built in parallel (disk caches)
     options = {"spec": spec, "intervals": args.search_intervals, "degree": args.degree,
                "mesh_size": args.mesh_size_mm * 1e-3}
-    warm_caches(defn, [_reference_options(d, spec, args) for d in ("rigid", "stiffness")]
-                + [{"materials": p, **options} for p in args.pairs], workers=args.workers)
+    warm_caches(defn, [_reference_options("stiffness", spec, args)] + [{"materials": p, **options} for p in args.pairs],
+                workers=args.workers)
 
     # 1. the baselines: the rigid wing and the abstract ω₁ knob (own FE modes, every modulus scaled)
     rigid = _reference(defn, "rigid", spec, args)

@@ -313,6 +313,38 @@ def test_compiled_falls_back_cleanly_without_a_compiler(tmp_path, monkeypatch):
         ocp.transcribe(intervals=10, kernels="required")
 
 
+def test_set_up_functions_unoptimised_give_the_same_bits(tmp_path, monkeypatch):
+    """The evaluation kernel's Jacobian (called once per solve) is compiled at -O0 beside the -O1 kernels: at random
+    points it returns the same bits as the same function compiled at -O1, and as the interpreted kernel."""
+    import casadi as ca
+
+    from flapopt.ocp.kernels import compile_library
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
+    ker = oscillator().transcribe(intervals=10, kernels="interpreted").kernels
+    jac = ker.K_eval.jacobian()
+    split = ca.external(jac.name(), compile_library([ker.K_eval], "split", setup=[jac]))
+    whole = ca.external(jac.name(), compile_library([ker.K_eval, jac], "whole"))
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        args = [rng.standard_normal(jac.sparsity_in(i).shape) for i in range(jac.n_in())]
+        for a, b, c in zip(split(*args), whole(*args), jac(*args), strict=True):
+            assert np.array_equal(np.asarray(a), np.asarray(b)) and np.array_equal(np.asarray(a), np.asarray(c))
+
+
+def test_a_failing_compiler_is_a_clear_error(tmp_path, monkeypatch):
+    from flapopt.errors import CompilerUnavailable
+
+    if shutil.which("false") is None:
+        pytest.skip("no `false` on this machine")
+    monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "false")
+    with pytest.raises(CompilerUnavailable, match="the C compiler failed"):
+        oscillator().transcribe(intervals=10, kernels="required")
+
+
 def test_consistent_states_of_a_non_periodic_problem_keep_the_start_state():
     """x' = −x + u from x₀ = 1 under a given control: the projected states satisfy the collocated dynamics
     (linear: one Newton step), the start state is the guess's own, and the exact solution is matched."""

@@ -349,5 +349,6 @@ def test_warm_caches_leave_nothing_to_build(hawkmoth, tmp_path, monkeypatch):
 
     monkeypatch.setattr(dmap, "_build", fail)
     monkeypatch.setattr(kernels.subprocess, "run", fail)
+    monkeypatch.setattr(kernels.subprocess, "Popen", fail)
     for o in opts:
         assert WingDesignProblem(hawkmoth, **o).nlp.kernels.mode == "compiled"

@@ -48,6 +48,12 @@ from flapopt.ocp.layout import INTERVAL_ROWS
 
 MODES = ("compiled", "interpreted", "expanded")
 FLAGS = ("-O1",)
+SETUP_FLAGS = ("-O0",)
+"""Flags of the functions CasADi calls once per solve (the evaluation kernel's Jacobian, for its set-up): their
+speed does not matter, and unoptimised they compile in a quarter of the time (2.4 s -> 0.6 s for the hawkmoth
+co-design, of 11.5 s for its whole library). Without -ffast-math GCC's optimisation levels do not change a
+result (x86-64 SSE2 arithmetic, no FMA contraction without -march): the kernels give the same bits at -O0 and -O1
+(measured 2026-12-21 on every output of the four kernels)."""
 
 
 def cache_dir() -> pathlib.Path:
@@ -117,13 +123,13 @@ class Kernels:
     # -- C code, compiled once per structure -------------------------------------------------
     def key(self) -> str:
         text = "".join(f.serialize() for f in (self.K_eval, self.K_jac, self.K_grad, self.K_hess))
-        return hashlib.sha256((text + ca.__version__ + " ".join(FLAGS)).encode()).hexdigest()[:24]
+        return hashlib.sha256((text + ca.__version__ + " ".join(FLAGS + SETUP_FLAGS)).encode()).hexdigest()[:24]
 
     def _compile(self):
         # CasADi's own set-up (multipliers of the final point) differentiates the evaluation kernel
         # once: give the external its Jacobian under the name CasADi looks for ("jac_" + name)
         fs = (self.K_eval, self.K_jac, self.K_grad, self.K_hess)
-        self.library = compile_library([*fs, self.K_eval.jacobian()], f"kernels_{self.key()}")
+        self.library = compile_library(fs, f"kernels_{self.key()}", setup=[self.K_eval.jacobian()])
         self.K_eval, self.K_jac, self.K_grad, self.K_hess = (ca.external(f.name(), self.library) for f in fs)
 
     # -- scatter of the interval nonzeros into the NLP's matrices ----------------------------------
@@ -188,8 +194,10 @@ class Kernels:
         return self.H_stage(ca.vec(Hnz))
 
 
-def compile_library(functions, stem: str) -> str:
-    """C of ``functions`` compiled into ``cache_dir()/stem.so`` (once: later calls find the file); the path.
+def compile_library(functions, stem: str, *, setup=()) -> str:
+    """C of ``functions`` (and of ``setup``, the functions called once per solve, with :data:`SETUP_FLAGS`) compiled
+    into ``cache_dir()/stem.so`` (once: later calls find the file); the path. The two parts are compiled side by
+    side, then linked.
 
     Raises :class:`~flapopt.errors.CompilerUnavailable` without a working C compiler."""
     lib = cache_dir() / f"{stem}.so"
@@ -198,13 +206,24 @@ def compile_library(functions, stem: str) -> str:
         if cc is None:
             raise CompilerUnavailable("compiled kernels need a C compiler (cc or gcc) on PATH; none found")
         with tempfile.TemporaryDirectory() as tmp:
-            cg = ca.CodeGenerator("flapopt_kernels.c", {"with_header": False})
-            for f in functions:
-                cg.add(f)
-            cg.generate(tmp + os.sep)
+            units = [(f"flapopt_kernels_{i}", fs, flags)
+                     for i, (fs, flags) in enumerate(((functions, FLAGS), (setup, SETUP_FLAGS))) if fs]
+            jobs = []
+            for name, fs, flags in units:
+                cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+                for f in fs:
+                    cg.add(f)
+                cg.generate(tmp + os.sep)
+                src, obj = os.path.join(tmp, f"{name}.c"), os.path.join(tmp, f"{name}.o")
+                jobs.append(subprocess.Popen([cc, "-fPIC", "-c", *flags, src, "-o", obj], stdout=subprocess.PIPE,
+                                             stderr=subprocess.PIPE, text=True))
+            for job in jobs:
+                _, err = job.communicate()
+                if job.returncode != 0:
+                    raise CompilerUnavailable(f"the C compiler failed ({cc}): {err.strip()[:300]}")
             part = lib.with_suffix(f".{os.getpid()}.part")
-            res = subprocess.run([cc, "-fPIC", "-shared", *FLAGS, os.path.join(tmp, "flapopt_kernels.c"),
-                                  "-o", str(part)], capture_output=True, text=True)
+            res = subprocess.run([cc, "-shared", *(os.path.join(tmp, f"{n}.o") for n, _, _ in units), "-o", str(part)],
+                                 capture_output=True, text=True)
             if res.returncode != 0:
                 raise CompilerUnavailable(f"the C compiler failed ({cc}): {res.stderr.strip()[:300]}")
             os.replace(part, lib)  # atomic: concurrent builds never load a half-written library
