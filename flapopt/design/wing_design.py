@@ -28,8 +28,8 @@ option ``"rms"``, both together ``"both"``.
 
 The modal data are static decision variables tied to the structure by equality constraints, so the
 interval kernels (:mod:`flapopt.ocp.kernels`) see only scalars: the design map's polynomial is
-evaluated once per iteration (in the point constraints), and one compiled kernel serves every
-material of a wing.
+evaluated once per iteration (in the point constraints). The compiled kernels still differ per material:
+the variable scales, the membrane's strain limit and the power scale are constants in them.
 
 **Body mass.** The flier's ``body_mass`` in a wing definition is the total mass with two wings of
 that definition; the fuselage, m_body − 2 m_w(file), is held and the designed wings are added

@@ -544,11 +544,11 @@ def warm_caches(definition, options: list[dict], *, workers: int | None = 1) -> 
 
 
 def _recheck_task(item) -> tuple:
-    """(summary, the solution's ``as_built`` check, its warnings) of ``summarise(problem, best)``: plain data, so a
-    worker process can run it."""
+    """(summary, the solution's ``as_built`` check) of ``summarise(problem, best)``: plain data, so a worker process
+    can run it (the check is recorded on the parent's solution with :meth:`~flapopt.ocp.Solution.add_check`)."""
     problem, best, n_times = item
     summary = summarise(problem, best, n_times=n_times)
-    return summary, best.checks.get("as_built"), list(best.warnings)
+    return summary, best.checks["as_built"]
 
 
 def rank_materials(definition, pairs=None, *, problem_options: dict | None = None, warm: bool = True,
@@ -570,18 +570,20 @@ def rank_materials(definition, pairs=None, *, problem_options: dict | None = Non
     workers = search_options.get("workers", 1)
     if warm:
         warm_caches(definition, [{"materials": p, **(problem_options or {})} for p in pairs], workers=workers)
-    out = []
+    found = []
     for pair in pairs:
         prob = WingDesignProblem(definition, pair, **(problem_options or {}))
-        out.append(search(prob, **{**search_options, "recheck": False}))
-    todo = [r for r in out if r.best is not None]
+        found.append(search(prob, **{**search_options, "recheck": False}))
+    todo = [r for r in found if r.best is not None]
     n_times = search_options.get("n_times", 1000)
-    done = parallel_map(_recheck_task, [(r.problem, r.best, n_times) for r in todo], workers=workers)
-    for r, (summary, check, warnings) in zip(todo, done, strict=True):
-        if check is not None:
-            r.best.checks["as_built"] = check
-        r.best.warnings[:] = warnings
-        r.summary = summary
+    done = iter(parallel_map(_recheck_task, [(r.problem, r.best, n_times) for r in todo], workers=workers))
+    out = []
+    for r in found:
+        if r.best is not None:
+            summary, check = next(done)
+            r.best.add_check("as_built", check["passed"], **{k: v for k, v in check.items() if k != "passed"})
+            r = dataclasses.replace(r, summary=summary)
+        out.append(r)
     return ranked(out)
 
 
