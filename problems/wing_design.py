@@ -198,7 +198,7 @@ def _parameters(args) -> dict:
 
 
 def _reference_options(design, spec, args) -> dict:
-    # the rigid wing is solved once (one start): interpreted kernels spare a C compile of about 12 s
+    # the rigid wing is solved from the four start kinematics only: interpreted kernels spare a C compile of ~12 s
     return {"design": design, "spec": spec, "intervals": args.intervals, "degree": args.degree,
             "mesh_size": args.mesh_size_mm * 1e-3, **({"kernels": "interpreted"} if design == "rigid" else {})}
 

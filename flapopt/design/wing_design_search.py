@@ -533,13 +533,16 @@ def warm_caches(definition, options: list[dict], *, workers: int | None = 1) -> 
     on disk: the design maps and FE modes (:mod:`flapopt.cache`) and the compiled kernels. The problems built here
     afterwards load them instead of building them one after another while the other cores wait (a cold hawkmoth
     material pair: about 6 s of design map and 11-16 s of C compile). The caches hold exact copies, so the
-    problems are the same as without this; with one worker (or one problem) nothing is done.
+    problems are the same as without this; with one worker, one problem or no ``fork`` nothing is done.
     """
+    import multiprocessing as mp
+
     def build(o) -> None:
         WingDesignProblem(definition, **o)
 
     options = [dict(o) for o in options]
-    if len(options) > 1 and workers != 1:
+    # without fork parallel_map would build here, and every problem would be built twice
+    if len(options) > 1 and workers != 1 and "fork" in mp.get_all_start_methods():
         parallel_map(build, options, workers=workers)
 
 

@@ -50,7 +50,7 @@ MODES = ("compiled", "interpreted", "expanded")
 FLAGS = ("-O1",)
 SETUP_FLAGS = ("-O0",)
 """Flags of the functions CasADi calls once per solve (the evaluation kernel's Jacobian, for its set-up): their
-speed does not matter, and unoptimised they compile in a quarter of the time (2.4 s -> 0.6 s for the hawkmoth
+speed does not matter, and unoptimised they compile in about a third of the time (2.4 s -> 0.6-0.8 s for the hawkmoth
 co-design, of 11.5 s for its whole library). Without -ffast-math GCC's optimisation levels do not change a
 result (x86-64 SSE2 arithmetic, no FMA contraction without -march): the kernels give the same bits at -O0 and -O1
 (measured 2026-12-21 on every output of the four kernels)."""
@@ -217,8 +217,8 @@ def compile_library(functions, stem: str, *, setup=()) -> str:
                 src, obj = os.path.join(tmp, f"{name}.c"), os.path.join(tmp, f"{name}.o")
                 jobs.append(subprocess.Popen([cc, "-fPIC", "-c", *flags, src, "-o", obj], stdout=subprocess.PIPE,
                                              stderr=subprocess.PIPE, text=True))
-            for job in jobs:
-                _, err = job.communicate()
+            errors = [job.communicate()[1] for job in jobs]  # wait for both before judging either
+            for job, err in zip(jobs, errors, strict=True):
                 if job.returncode != 0:
                     raise CompilerUnavailable(f"the C compiler failed ({cc}): {err.strip()[:300]}")
             part = lib.with_suffix(f".{os.getpid()}.part")
