@@ -364,3 +364,32 @@ def test_consistent_states_of_a_non_periodic_problem_keep_the_start_state():
     assert w[nlp.idx["xk"][0, 0]] == 1.0
     t_end = nlp.node_times(1.0)[0][-1]
     assert w[nlp.idx["xk"][0, -1]] == pytest.approx(0.5 + 0.5 * math.exp(-t_end), rel=1e-6)
+
+
+def test_lifted_constants_give_the_same_bits_and_one_library_serves_problems_differing_in_numbers(tmp_path,
+                                                                                                  monkeypatch):
+    """Compiled kernels take their numeric constants as an input (kernels.lift_constants): the lifted kernels give the
+    same bits as the originals, problems that differ only in numbers share one library (the key hashes operations,
+    not values), and the compiled solves are those of the interpreted kernels, bit for bit."""
+    from flapopt.ocp.kernels import lift_constants
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
+    interpreted = {z: oscillator(zeta=z).transcribe(intervals=10, kernels="interpreted") for z in (0.05, 0.07, 0.0)}
+    keys = {z: nlp.kernels.key() for z, nlp in interpreted.items()}
+    assert keys[0.05] == keys[0.07] != keys[0.0]  # ζ = 0 removes the damping term: other operations
+    rng = np.random.default_rng(5)
+    for name, f in interpreted[0.07].kernels.sx.items():
+        lifted, values = lift_constants(f)
+        assert lifted.n_in() == f.n_in() + 1 and values.numel() > 0, name
+        for _ in range(3):
+            args = [rng.standard_normal(f.sparsity_in(i).shape) for i in range(f.n_in())]
+            for a, b in zip(f.call(args), lifted.call([*args, values]), strict=True):
+                assert np.array_equal(np.asarray(a), np.asarray(b)), name
+    for z in (0.05, 0.07):
+        compiled = oscillator(zeta=z).transcribe(intervals=10, kernels="compiled")
+        assert compiled.mode == "compiled"
+        a, b = compiled.solve(), interpreted[z].solve()
+        assert a.success and a.objective == b.objective and np.array_equal(a.w, b.w)
+    assert len(list((tmp_path / "kernels").glob("kernels_*.so"))) == 1

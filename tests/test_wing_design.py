@@ -352,3 +352,28 @@ def test_warm_caches_leave_nothing_to_build(hawkmoth, tmp_path, monkeypatch):
     monkeypatch.setattr(kernels.subprocess, "Popen", fail)
     for o in opts:
         assert WingDesignProblem(hawkmoth, **o).nlp.kernels.mode == "compiled"
+
+
+def test_the_compact_design_map_keeps_the_optima(hawkmoth, monkeypatch):
+    """Refactors keep the numbers: the co-design with the design map's polynomial as a compact call (the default)
+    reaches the optimum it reached with the series inlined into the SX graph term by term, from the same start."""
+    from flapopt.fem import design_map
+
+    def solve():
+        pb = WingDesignProblem(hawkmoth, "kapton+cfrp", box=BOX, intervals=20, mesh_size=H,
+                               spec=DesignSpec(deflection_bound="rms"))
+        pars = pb.parameters()
+        design = {"membrane_thickness": 60e-6, "strut_diameter": 0.8e-3}
+        return pb, pb.solve(pb.start(design=design, parameters=pars, **START[0]), parameters=pars, recheck=False)
+
+    pb, compact = solve()
+    calls = pb.source.map.function.n_instructions()  # the call, not the series
+    series = design_map._polynomial
+    monkeypatch.setattr(design_map, "_polynomial", lambda *a, **k: series(*a, **{**k, "inline": True}))
+    pb, inline = solve()
+    assert pb.source.map.function.n_instructions() > 10 * calls
+    assert compact.converged and inline.converged
+    assert compact.objective == pytest.approx(inline.objective, rel=1e-8)
+    for k in ("membrane_thickness", "strut_diameter", "frequency_hz"):
+        assert compact.variables.get(k, compact.parameters.get(k)) == pytest.approx(
+            inline.variables.get(k, inline.parameters.get(k)), rel=1e-6), k

@@ -28,8 +28,10 @@ option ``"rms"``, both together ``"both"``.
 
 The modal data are static decision variables tied to the structure by equality constraints, so the
 interval kernels (:mod:`flapopt.ocp.kernels`) see only scalars: the design map's polynomial is
-evaluated once per iteration (in the point constraints). The compiled kernels still differ per material:
-the variable scales, the membrane's strain limit and the power scale are constants in them.
+evaluated once per iteration (in the point constraints), as one compact call (not term by term in SX,
+:func:`flapopt.fem.design_map._polynomial`). The materials' kernels differ only in their constants (the
+variable scales, the membrane's strain limit, the power scale), so one compiled library serves them all
+(:func:`flapopt.ocp.kernels.lift_constants`).
 
 **Body mass.** The flier's ``body_mass`` in a wing definition is the total mass with two wings of
 that definition; the fuselage, m_body − 2 m_w(file), is held and the designed wings are added

@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import os
 import time
 
 import numpy as np
@@ -532,18 +533,40 @@ def warm_caches(definition, options: list[dict], *, workers: int | None = 1) -> 
     """Build ``WingDesignProblem(definition, **o)`` for every ``o`` in forked worker processes, for what they leave
     on disk: the design maps and FE modes (:mod:`flapopt.cache`) and the compiled kernels. The problems built here
     afterwards load them instead of building them one after another while the other cores wait (a cold hawkmoth
-    material pair: about 6 s of design map and 11-16 s of C compile). The caches hold exact copies, so the
-    problems are the same as without this; with one worker, one problem or no ``fork`` nothing is done.
+    material pair: about 6 s of design map and 11-16 s of C compile). The material pairs differ only in numbers,
+    so their kernels share one library (:func:`flapopt.ocp.kernels.lift_constants`), compiled once by the first
+    worker that reaches it. The caches hold exact copies, so the problems are the same as without this; with one
+    worker, one problem or no ``fork`` nothing is done.
     """
     import multiprocessing as mp
+    import tempfile
+
+    from flapopt.errors import CompilerUnavailable
+    from flapopt.ocp.transcription import kernel_mode
 
     def build(o) -> None:
-        WingDesignProblem(definition, **o)
+        if kernel_mode(o.get("kernels")) != "compiled":
+            WingDesignProblem(definition, **o)
+            return
+        # problems that differ only in numbers (the materials) share one library: the first worker to reach a
+        # structure compiles it, the others go on to their next problem
+        kernels = WingDesignProblem(definition, **{**o, "kernels": "interpreted"}).nlp.kernels
+        if kernels is None:
+            return
+        try:
+            os.close(os.open(os.path.join(claims, kernels.key()), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            return
+        try:
+            kernels.build_library()
+        except CompilerUnavailable:
+            return  # the problem built afterwards falls back to interpreted kernels, and says so
 
     options = [dict(o) for o in options]
     # without fork parallel_map would build here, and every problem would be built twice
     if len(options) > 1 and workers != 1 and "fork" in mp.get_all_start_methods():
-        parallel_map(build, options, workers=workers)
+        with tempfile.TemporaryDirectory() as claims:
+            parallel_map(build, options, workers=workers)
 
 
 def _recheck_task(item) -> tuple:

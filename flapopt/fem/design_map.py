@@ -228,6 +228,46 @@ def _ratios(defn: WingDefinition, v: dict) -> dict:
     return out
 
 
+def _polynomial(coef: np.ndarray, degrees, fit_tol: float, name: str, *, inline: bool = False) -> ca.Function:
+    """The tensor Chebyshev series y(ξ) = Σ_i C_i T_i1(ξ_1)···T_iD(ξ_D) as a Function of ξ (D) → y (outputs).
+
+    ``coef`` has shape (p_1 + 1, …, p_D + 1, outputs). Coefficients below 1e-4 · ``fit_tol`` of an
+    output's largest cannot matter at the fit tolerance and are dropped.
+
+    The default is a compact Function called, never inlined, from the SX graphs that use it (an SX call
+    node): the first contraction is one sparse matrix-vector product in compiled code, and CasADi's
+    derivatives of it are products with the same matrix, where an inlined series costs one SX
+    instruction per term and output (about 10⁵ for a degree-(128, 32) map, 6·10⁵ for its Hessian), in
+    every function and derivative of the NLP that contains it. ``inline=True`` gives that inlined SX
+    Function (the same polynomial, summed in another order).
+    """
+    D, n_out = len(degrees), coef.shape[-1]
+    C = np.moveaxis(coef.reshape(*[p + 1 for p in degrees], n_out), -1, 0)  # (outputs, p_1 + 1, ..., p_D + 1)
+    flat = C.reshape(n_out, -1)
+    keep = np.abs(flat) > 1e-4 * fit_tol * np.max(np.abs(flat), axis=1, keepdims=True)
+    C = np.where(keep, flat, 0.0).reshape(C.shape)
+    xs = ca.SX.sym("xi", D)
+    T = []
+    for d, p in enumerate(degrees):
+        t = [ca.SX.ones(1), xs[d]]
+        for _ in range(2, p + 1):
+            t.append(2 * xs[d] * t[-1] - t[-2])
+        T.append(ca.vertcat(*t[: p + 1]))
+    if inline or D == 0:  # no coordinate: a constant
+        basis = ca.SX.ones(1)
+        for t in T:
+            basis = ca.kron(basis, t)
+        return ca.Function(name, [xs], [ca.mtimes(ca.DM(scipy.sparse.csc_matrix(C.reshape(n_out, -1))), basis)])
+    cheb = ca.Function(f"{name}_basis", [xs], T)
+    xm = ca.MX.sym("xi", D)
+    Tm = cheb(xm)
+    # contract the last coordinate first: C's row-major layout has it fastest
+    v = ca.mtimes(ca.DM(scipy.sparse.csc_matrix(C.reshape(-1, degrees[-1] + 1))), Tm[-1])
+    for d in reversed(range(D - 1)):
+        v = ca.mtimes(ca.reshape(v, degrees[d] + 1, v.numel() // (degrees[d] + 1)).T, Tm[d])
+    return ca.Function(name, [xm], [v], {"never_inline": True})
+
+
 def _cheb_nodes(p: int) -> np.ndarray:
     return np.array([0.0]) if p == 0 else -np.cos(np.pi * np.arange(p + 1) / p)
 
@@ -358,27 +398,21 @@ class DesignMap:
     def defaults(self) -> dict[str, float]:
         return design_variables(self.definition)
 
-    def _build_function(self) -> ca.Function:
+    def _build_function(self, *, inline: bool = False) -> ca.Function:
+        """The map's Function (:attr:`function`); ``inline=True`` writes the polynomials into the SX graph
+        term by term (the reference the compact call is tested against, see :func:`_polynomial`)."""
         defn, n = self.definition, self.n_modes
         L = defn.planform.span
         syms = {k: ca.SX.sym(k) for k in self.variables}
         r = _ratios(defn, syms)
-        basis = ca.SX.ones(1)
-        for name, lo, hi, p in zip(self.coordinates, self.lo, self.hi, self.degrees, strict=True):
-            xi = 2.0 * (ca.log(r[name]) - lo) / (hi - lo) - 1.0
-            T = [ca.SX.ones(1), xi]
-            for _ in range(2, p + 1):
-                T.append(2 * xi * T[-1] - T[-2])
-            basis = ca.kron(basis, ca.vertcat(*T[: p + 1]))
+        xi = [2.0 * (ca.log(r[name]) - lo) / (hi - lo) - 1.0
+              for name, lo, hi in zip(self.coordinates, self.lo, self.hi, strict=True)]
+        fit_tol = self.report.get("fit_tol", 1e-3)
 
-        def poly(coef):
-            C = coef.reshape(-1, coef.shape[-1]).T  # (outputs, terms)
-            # drop coefficients that cannot matter at the fit tolerance (keeps the expression small)
-            C = np.where(np.abs(C) > 1e-4 * self.report.get("fit_tol", 1e-3) * np.max(np.abs(C), axis=1,
-                                                                                        keepdims=True), C, 0.0)
-            return ca.mtimes(ca.DM(scipy.sparse.csc_matrix(C)), basis)
+        def poly(coef, name):
+            return _polynomial(coef, self.degrees, fit_tol, name, inline=inline)(ca.vertcat(*xi))
 
-        y = poly(self.coefficients)
+        y = poly(self.coefficients, "wing_design_map_polynomial")
         loglam, ahat = y[0:n], ca.reshape(y[n:3 * n], 2, n).T
         le, ls = y[3 * n:4 * n], y[4 * n:5 * n]
         D, sig, m_line = r["D"], r["sigma"], r["m_line"]
@@ -394,7 +428,8 @@ class DesignMap:
         outs = [omega, ca.reshape(a.T, 2 * n, 1), ca.reshape(b.T, 2 * n, 1), tot[0], inertia, eps_m, eps_s]
         self.deflection_function = None
         if self.deflection_coefficients is not None:
-            w_peak = ca.exp(poly(self.deflection_coefficients)) / (ca.sqrt(sig) * L)
+            w_peak = ca.exp(poly(self.deflection_coefficients, "wing_design_map_deflection_polynomial")) \
+                / (ca.sqrt(sig) * L)
             self.deflection_function = ca.Function("wing_design_map_deflection", [syms[k] for k in self.variables],
                                                    [w_peak], list(self.variables), [DEFLECTION_OUTPUT])
         return ca.Function("wing_design_map", [syms[k] for k in self.variables], outs, list(self.variables),

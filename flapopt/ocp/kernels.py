@@ -6,15 +6,19 @@ virtual machine if not), the interval block is written once as a function of its
 
     z_k = (x_k, v_k, a_k, X_k, U_k, x_{k+1}, a_{k+1}),
 
-and three small kernels are derived from it by AD in SX:
+and four small kernels are derived from it by AD in SX:
 
 ``eval``  (z_k, c, s_k, N) -> (g_k, f_k)            rows of interval k and its objective share;
 ``jac``   (z_k, c, s_k, N) -> (g_k, ∂g_k/∂z_k, f_k, ∂f_k/∂z_k)   (nonzeros, fixed sparsity);
+``grad``  (z_k, c, s_k, N) -> (f_k, ∂f_k/∂z_k);
 ``hess``  (z_k, c, s_k, N, σ, λ_k) -> ∇²_{z_k} (σ f_k + λ_kᵀ g_k)   (nonzeros, both triangles).
 
 ``s_k = k + grid_offset`` and ``N`` are inputs, so one compiled library serves every grid size
-of a problem. The kernels are ``map``-ped over the intervals and their nonzeros scattered into
-the NLP's Jacobian and Hessian (sparse 0/1 matrices built once), so the exact derivatives Ipopt
+of a problem; the kernels' numeric constants are an input of the compiled code too
+(:func:`lift_constants`, the same bits), so it also serves every problem with the same operations and
+other numbers (a wing of another material, other scales). The kernels are ``map``-ped over the
+intervals and their nonzeros scattered into the NLP's Jacobian and Hessian (sparse 0/1 matrices
+built once), so the exact derivatives Ipopt
 receives are the same as CasADi's own, assembled from compiled code of one interval. The point
 terms (statics links, boundary and integral constraints, end-point path constraints, the rest of
 the objective) are small and differentiated by CasADi as usual.
@@ -83,6 +87,7 @@ class Kernels:
         self.local = layout.columns.interval_slices()
         self.nzl = sum(s.stop - s.start for s in self.local.values())
         self.gather = layout.columns.interval_columns()  # (nzl, N): global index of each local variable
+        self.constants: dict[str, ca.DM] = {}  # a compiled kernel's constants, by kernel name
         self._derive()
         if mode == "compiled":
             try:
@@ -122,15 +127,41 @@ class Kernels:
 
     # -- C code, compiled once per structure -------------------------------------------------
     def key(self) -> str:
-        text = "".join(f.serialize() for f in (self.K_eval, self.K_jac, self.K_grad, self.K_hess))
+        """A hash of the kernels' structure: their operations, not the values of their constants (the library is
+        compiled with the constants as an input, :func:`lift_constants`)."""
+        text = "".join(f.serialize() for f, _ in self._lifted())
         return hashlib.sha256((text + ca.__version__ + " ".join(FLAGS + SETUP_FLAGS)).encode()).hexdigest()[:24]
 
-    def _compile(self):
+    def _lifted(self):
+        if not hasattr(self, "_lifted_kernels"):
+            self._lifted_kernels = [lift_constants(self.sx[k]) for k in ("eval", "jac", "grad", "hess")]
+        return self._lifted_kernels
+
+    def build_library(self) -> str:
+        """Compile the library of these kernels' structure into the cache, unless it is there; its path. These
+        kernels are left as they are (a worker can build a library for the problems built after it)."""
+        lifted = self._lifted()
         # CasADi's own set-up (multipliers of the final point) differentiates the evaluation kernel
         # once: give the external its Jacobian under the name CasADi looks for ("jac_" + name)
-        fs = (self.K_eval, self.K_jac, self.K_grad, self.K_hess)
-        self.library = compile_library(fs, f"kernels_{self.key()}", setup=[self.K_eval.jacobian()])
-        self.K_eval, self.K_jac, self.K_grad, self.K_hess = (ca.external(f.name(), self.library) for f in fs)
+        return compile_library([f for f, _ in lifted], f"kernels_{self.key()}", setup=[lifted[0][0].jacobian()])
+
+    def _compile(self):
+        # the kernels of problems that differ only in numbers (scales, limits, a material's data) have the same
+        # operations: with the constants as an input one library serves them all
+        self.library = self.build_library()
+        lifted = self._lifted()
+        self.constants = {f.name(): k for f, k in lifted}
+        self.K_eval, self.K_jac, self.K_grad, self.K_hess = (
+            ca.external(f.name(), self.library, {"is_diff_in": [True] * (f.n_in() - 1) + [False]}) for f, _ in lifted)
+
+    def _map(self, K):
+        """``K`` mapped over the N intervals (a compiled kernel is given its constants, the same for every interval)."""
+        N = self.layout.N
+        if K.name() not in self.constants:
+            return K.map(N, "serial")
+        const = ca.repmat(self.constants[K.name()], 1, N)
+        mapped = K.map(N, "serial")
+        return lambda *args: mapped(*args, const)
 
     # -- scatter of the interval nonzeros into the NLP's matrices ----------------------------------
     def _assembly(self):
@@ -152,7 +183,7 @@ class Kernels:
         L = self.layout
         N = L.N
         if not hasattr(self, "_jac_num"):
-            self._jac_num = self.K_jac.map(N)
+            self._jac_num = self._map(self.K_jac)
             rows, cols = (np.asarray(a, dtype=int) for a in self.sp_J.get_triplet())
             self._jac_rc = (rows, cols)
         Z = np.asarray(w, float)[self.gather]
@@ -173,25 +204,62 @@ class Kernels:
 
     def stage_eval(self, w, c):
         """(g_stage (N ngl,), f_stage scalar) of the intervals, MX."""
-        g, f = self.K_eval.map(self.layout.N, "serial")(*self.stage_inputs(w, c))
+        g, f = self._map(self.K_eval)(*self.stage_inputs(w, c))
         return ca.vec(g), ca.sum2(f)
 
     def stage_jacobian(self, w, c):
         """(g, ∂g/∂w sparse (N ngl, nw), f, ∇f (nw,)) of the intervals, MX."""
-        g, Jnz, f, gf = self.K_jac.map(self.layout.N, "serial")(*self.stage_inputs(w, c))
+        g, Jnz, f, gf = self._map(self.K_jac)(*self.stage_inputs(w, c))
         return ca.vec(g), self.J_stage(ca.vec(Jnz)), ca.sum2(f), self.gf_stage(ca.vec(gf))
 
     def stage_gradient(self, w, c):
         """(f, ∇f (nw,)) of the intervals' objective share, MX."""
-        f, gf = self.K_grad.map(self.layout.N, "serial")(*self.stage_inputs(w, c))
+        f, gf = self._map(self.K_grad)(*self.stage_inputs(w, c))
         return ca.sum2(f), self.gf_stage(ca.vec(gf))
 
     def stage_hessian(self, w, c, sigma, lam_stage):
         """Upper triangle of Σ_k ∇²(σ f_k + λ_kᵀ g_k), sparse (nw, nw), MX."""
         N = self.layout.N
         Z, C, s, n = self.stage_inputs(w, c)
-        Hnz = self.K_hess.map(N, "serial")(Z, C, s, n, ca.repmat(sigma, 1, N), ca.reshape(lam_stage, self.ngl, N))
+        Hnz = self._map(self.K_hess)(Z, C, s, n, ca.repmat(sigma, 1, N), ca.reshape(lam_stage, self.ngl, N))
         return self.H_stage(ca.vec(Hnz))
+
+
+def lift_constants(f: ca.Function) -> tuple[ca.Function, ca.DM]:
+    """``f`` (an SX Function) with its numeric constants as one more input, ``constants``, and their values.
+
+    The lifted function performs the same operations in the same order on the same values, so it gives the same
+    bits (tested); its operations, and so its C code, no longer depend on the numbers a problem was built with.
+    The constants input is not differentiable (``is_diff_in``): derivatives with respect to it are structurally zero.
+    """
+    n_in = f.n_in()
+    ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(n_in)]
+    ids = [f.instruction_id(k) for k in range(f.n_instructions())]
+    n_const = sum(op == ca.OP_CONST for op in ids)
+    kvec = ca.SX.sym("constants", n_const)
+    values, work, outs = [], {}, [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
+    nz_in = [i.nonzeros() for i in ins]
+    out_nz = [[ca.SX(0)] * f.nnz_out(i) for i in range(f.n_out())]
+    for k, op in enumerate(ids):
+        if op == ca.OP_CONST:
+            work[f.instruction_output(k)[0]] = kvec[len(values)]
+            values.append(f.instruction_constant(k))
+        elif op == ca.OP_INPUT:
+            i, j = f.instruction_input(k)
+            work[f.instruction_output(k)[0]] = nz_in[i][j]
+        elif op == ca.OP_OUTPUT:
+            i, j = f.instruction_output(k)
+            out_nz[i][j] = work[f.instruction_input(k)[0]]
+        else:
+            args = f.instruction_input(k)
+            work[f.instruction_output(k)[0]] = (ca.SX.binary(op, work[args[0]], work[args[1]]) if len(args) == 2
+                                                else ca.SX.unary(op, work[args[0]]))
+    for i in range(f.n_out()):
+        if out_nz[i]:
+            outs[i] = ca.SX(f.sparsity_out(i), ca.vertcat(*out_nz[i]))
+    lifted = ca.Function(f.name(), [*ins, kvec], outs, [*f.name_in(), "constants"], f.name_out(),
+                         {"is_diff_in": [True] * n_in + [False]})
+    return lifted, ca.DM(values)
 
 
 def compile_library(functions, stem: str, *, setup=()) -> str:

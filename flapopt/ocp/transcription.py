@@ -82,7 +82,9 @@ REGRID_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_
                         "ipopt.warm_start_mult_bound_push": 1e-3, "ipopt.mu_init": 1e-3}
 
 
-def _kernel_mode(kernels, compiled) -> str:
+def kernel_mode(kernels: str | None = None, compiled: bool | None = None) -> str:
+    """The kernel mode a :class:`Collocation` built with these arguments asks for ("compiled", "interpreted" or
+    "expanded"; "required" is "compiled"; the default is env ``FLAPOPT_KERNELS``, else "compiled")."""
     if kernels is None and compiled is not None:
         kernels = "compiled" if compiled else "interpreted"
     if kernels is None:
@@ -174,7 +176,7 @@ class Collocation:
         self.path_at_ends = bool(path_at_ends)
         self.options = {**IPOPT_DEFAULTS, "ipopt.max_wall_time": solve_time_limit_s(), **(ipopt_options or {})}
         required = compiled == "required" or kernels == "required"
-        mode = _kernel_mode(kernels, compiled)
+        mode = kernel_mode(kernels, compiled)
         t0 = time.perf_counter()
         # one copy of the statics per interval in every mode: the expanded NLP needs it for a linear build,
         # and one NLP for all modes gives the same Ipopt path and the same optimum on every path (sharing
