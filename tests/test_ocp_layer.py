@@ -393,3 +393,35 @@ def test_lifted_constants_give_the_same_bits_and_one_library_serves_problems_dif
         a, b = compiled.solve(), interpreted[z].solve()
         assert a.success and a.objective == b.objective and np.array_equal(a.w, b.w)
     assert len(list((tmp_path / "kernels").glob("kernels_*.so"))) == 1
+
+
+def test_a_second_build_reads_the_structure_index_instead_of_lifting(tmp_path, monkeypatch):
+    """The structure key and constants of compiled kernels are kept in the cache's index by a hash of the kernels with
+    their numbers: a second build of the same problem neither lifts (a Python pass over every instruction) nor
+    compiles, and solves to the same bits; a damaged index entry is rebuilt."""
+    from flapopt.ocp import kernels
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
+    first = oscillator().transcribe(intervals=10, kernels="compiled")
+    index = list((tmp_path / "kernels").glob("structure_*.json"))
+    assert len(index) == 1
+    real = kernels.lift_constants
+
+    def refuse(f):
+        raise AssertionError("lifted again")
+
+    monkeypatch.setattr(kernels, "lift_constants", refuse)
+    second = oscillator().transcribe(intervals=10, kernels="compiled")
+    assert second.kernels.library == first.kernels.library
+    a, b = first.solve(), second.solve()
+    assert a.success and a.objective == b.objective and np.array_equal(a.w, b.w)
+    data = json.loads(index[0].read_text())
+    data["constants"]["flapopt_kernel_hess"] = data["constants"]["flapopt_kernel_hess"][:-1]
+    index[0].write_text(json.dumps(data))
+    with pytest.raises(AssertionError, match="lifted again"):
+        oscillator().transcribe(intervals=10, kernels="compiled")
+    monkeypatch.setattr(kernels, "lift_constants", real)
+    third = oscillator().transcribe(intervals=10, kernels="compiled")
+    assert third.solve().objective == a.objective

@@ -37,6 +37,7 @@ Where each interval's variables and rows sit is the :class:`~flapopt.ocp.layout.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import pathlib
 import shutil
@@ -51,6 +52,7 @@ from flapopt.errors import CompilerUnavailable
 from flapopt.ocp.layout import INTERVAL_ROWS
 
 MODES = ("compiled", "interpreted", "expanded")
+KERNEL_NAMES = ("eval", "jac", "grad", "hess")
 FLAGS = ("-O1",)
 SETUP_FLAGS = ("-O0",)
 """Flags of the functions CasADi calls once per solve (the evaluation kernel's Jacobian, for its set-up): their
@@ -88,6 +90,7 @@ class Kernels:
         self.nzl = sum(s.stop - s.start for s in self.local.values())
         self.gather = layout.columns.interval_columns()  # (nzl, N): global index of each local variable
         self.constants: dict[str, ca.DM] = {}  # a compiled kernel's constants, by kernel name
+        self._structure_info: dict | None = None
         self._derive()
         if mode == "compiled":
             try:
@@ -129,30 +132,69 @@ class Kernels:
     def key(self) -> str:
         """A hash of the kernels' structure: their operations, not the values of their constants (the library is
         compiled with the constants as an input, :func:`lift_constants`)."""
-        text = "".join(f.serialize() for f, _ in self._lifted())
-        return hashlib.sha256((text + ca.__version__ + " ".join(FLAGS + SETUP_FLAGS)).encode()).hexdigest()[:24]
+        return self._structure()["key"]
+
+    def _structure(self) -> dict:
+        """``{"key": structure hash, "constants": {kernel name: values}}``, read from the cache's index by a hash of
+        these kernels with their numbers when it is there: lifting the constants is a Python pass over every
+        instruction (0.15 s for the hover, 0.5 s for the co-design), this hash only a serialisation."""
+        if self._structure_info is None:
+            text = "".join(self.sx[k].serialize() for k in KERNEL_NAMES)
+            index = cache_dir() / f"structure_{_digest(text)}.json"
+            try:
+                info = json.loads(index.read_text())
+            except (OSError, ValueError):
+                info = None
+            if not self._valid_structure(info):
+                lifted = self._lifted()
+                info = {"key": _digest("".join(f.serialize() for f, _ in lifted)),
+                        "constants": {f.name(): np.asarray(k, float).ravel().tolist() for f, k in lifted}}
+                try:  # atomic: a concurrent reader sees the whole file or none
+                    index.parent.mkdir(parents=True, exist_ok=True)
+                    part = index.with_suffix(f".{os.getpid()}.part")
+                    part.write_text(json.dumps(info))
+                    os.replace(part, index)
+                except OSError:
+                    pass  # a read-only cache: lifted again next time
+            self._structure_info = info
+        return self._structure_info
+
+    def _valid_structure(self, info) -> bool:
+        """The index entry has a key and, for every kernel, as many constants as it has."""
+        if not (isinstance(info, dict) and isinstance(info.get("key"), str) and isinstance(info.get("constants"),
+                                                                                            dict)):
+            return False
+        for f in self.sx.values():
+            vals = info["constants"].get(f.name())
+            n = sum(f.instruction_id(k) == ca.OP_CONST for k in range(f.n_instructions()))
+            if not (isinstance(vals, list) and len(vals) == n and all(isinstance(v, float) for v in vals)):
+                return False
+        return True
 
     def _lifted(self):
         if not hasattr(self, "_lifted_kernels"):
-            self._lifted_kernels = [lift_constants(self.sx[k]) for k in ("eval", "jac", "grad", "hess")]
+            self._lifted_kernels = [lift_constants(self.sx[k]) for k in KERNEL_NAMES]
         return self._lifted_kernels
 
     def build_library(self) -> str:
         """Compile the library of these kernels' structure into the cache, unless it is there; its path. These
         kernels are left as they are (a worker can build a library for the problems built after it)."""
+        lib = cache_dir() / f"kernels_{self.key()}.so"
+        if lib.exists():
+            return str(lib)
         lifted = self._lifted()
         # CasADi's own set-up (multipliers of the final point) differentiates the evaluation kernel
         # once: give the external its Jacobian under the name CasADi looks for ("jac_" + name)
-        return compile_library([f for f, _ in lifted], f"kernels_{self.key()}", setup=[lifted[0][0].jacobian()])
+        return compile_library([f for f, _ in lifted], lib.stem, setup=[lifted[0][0].jacobian()])
 
     def _compile(self):
         # the kernels of problems that differ only in numbers (scales, limits, a material's data) have the same
         # operations: with the constants as an input one library serves them all
         self.library = self.build_library()
-        lifted = self._lifted()
-        self.constants = {f.name(): k for f, k in lifted}
+        self.constants = {name: ca.DM(vals) for name, vals in self._structure()["constants"].items()}
         self.K_eval, self.K_jac, self.K_grad, self.K_hess = (
-            ca.external(f.name(), self.library, {"is_diff_in": [True] * (f.n_in() - 1) + [False]}) for f, _ in lifted)
+            ca.external(self.sx[k].name(), self.library, {"is_diff_in": [True] * self.sx[k].n_in() + [False]})
+            for k in KERNEL_NAMES)
 
     def _map(self, K):
         """``K`` mapped over the N intervals (a compiled kernel is given its constants, the same for every interval)."""
@@ -223,6 +265,11 @@ class Kernels:
         Z, C, s, n = self.stage_inputs(w, c)
         Hnz = self._map(self.K_hess)(Z, C, s, n, ca.repmat(sigma, 1, N), ca.reshape(lam_stage, self.ngl, N))
         return self.H_stage(ca.vec(Hnz))
+
+
+def _digest(text: str) -> str:
+    """The cache's hash of a kernel text: CasADi's version and the compiler flags are part of it."""
+    return hashlib.sha256((text + ca.__version__ + " ".join(FLAGS + SETUP_FLAGS)).encode()).hexdigest()[:24]
 
 
 def lift_constants(f: ca.Function) -> tuple[ca.Function, ca.DM]:
