@@ -304,23 +304,27 @@ def test_map_build_progress_goes_to_stderr(strut_wing, capsys, monkeypatch):
 
 
 def test_compact_polynomial_is_the_inlined_series(dmap):
-    """The map's polynomial is a compact Function called from the SX graphs (one sparse product, not one SX
-    instruction per term): its values and first and second derivatives are those of the series written out
-    term by term in SX (the same coefficients summed in another order: round-off only)."""
-    compact, inline = dmap.function, dmap._build_function(inline=True)
-    assert compact.n_instructions() < inline.n_instructions() / 100
-    names = compact.name_in()
-    # derivatives in log coordinates x = x0 exp(s), comparable across variables of very different size
-    s, x0 = ca.SX.sym("s", len(names)), ca.SX.sym("x0", len(names))
-    x = x0 * ca.exp(s)
-    lam = ca.DM(np.random.default_rng(7).standard_normal(sum(compact.numel_out(i) for i in range(compact.n_out()))))
-    derived = []
-    for f in (compact, inline):
-        outs = ca.vertcat(*f.call([x[i] for i in range(len(names))]))
-        derived.append(ca.Function("d", [s, x0], [outs, ca.jacobian(outs, s), ca.hessian(ca.dot(lam, outs), s)[0]]))
-    for v in _random_points(dmap, 8, seed=11):
-        at = (np.zeros(len(names)), np.array([v.get(k, dmap.defaults[k]) for k in names]))
-        for a, b in zip(derived[0](*at), derived[1](*at), strict=True):
-            a, b = a.full(), b.full()
-            assert np.all(np.isfinite(a)) and np.any(a != 0)
-            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * np.max(np.abs(b)))
+    """The map's polynomials are compact Functions called from the SX graphs (one sparse product, not one SX
+    instruction per term): the values and first and second derivatives of the map and of its peak deflection are
+    those of the series written out term by term in SX (the same coefficients summed in another order)."""
+    inline = dmap._build_functions(inline=True)
+    assert dmap.deflection_function is not None
+    for compact, ref in zip((dmap.function, dmap.deflection_function), inline, strict=True):
+        assert compact.n_instructions() < ref.n_instructions() / 100
+        names = compact.name_in()
+        # derivatives in log coordinates x = x0 exp(s), comparable across variables of very different size
+        s, x0 = ca.SX.sym("s", len(names)), ca.SX.sym("x0", len(names))
+        x = x0 * ca.exp(s)
+        n_out = sum(compact.numel_out(i) for i in range(compact.n_out()))
+        lam = ca.DM(np.random.default_rng(7).standard_normal(n_out))
+        derived = []
+        for f in (compact, ref):
+            outs = ca.vertcat(*f.call([x[i] for i in range(len(names))]))
+            derived.append(ca.Function("d", [s, x0], [outs, ca.jacobian(outs, s),
+                                                      ca.hessian(ca.dot(lam, outs), s)[0]]))
+        for v in _random_points(dmap, 8, seed=11):
+            at = (np.zeros(len(names)), np.array([v.get(k, dmap.defaults[k]) for k in names]))
+            for a, b in zip(derived[0](*at), derived[1](*at), strict=True):
+                a, b = a.full(), b.full()
+                assert np.all(np.isfinite(a)) and np.any(a != 0)
+                np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * np.max(np.abs(b)))

@@ -388,7 +388,7 @@ class DesignMap:
     deflection_function: ca.Function | None = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self):
-        self.function = self._build_function()
+        self.function, self.deflection_function = self._build_functions()
 
     @property
     def variables(self) -> tuple[str, ...]:
@@ -398,9 +398,9 @@ class DesignMap:
     def defaults(self) -> dict[str, float]:
         return design_variables(self.definition)
 
-    def _build_function(self, *, inline: bool = False) -> ca.Function:
-        """The map's Function (:attr:`function`); ``inline=True`` writes the polynomials into the SX graph
-        term by term (the reference the compact call is tested against, see :func:`_polynomial`)."""
+    def _build_functions(self, *, inline: bool = False) -> tuple[ca.Function, ca.Function | None]:
+        """(:attr:`function`, :attr:`deflection_function`); ``inline=True`` writes the polynomials into the SX
+        graph term by term (the reference the compact call is tested against, see :func:`_polynomial`)."""
         defn, n = self.definition, self.n_modes
         L = defn.planform.span
         syms = {k: ca.SX.sym(k) for k in self.variables}
@@ -426,14 +426,14 @@ class DesignMap:
         eps_m = fac * syms["membrane_thickness"] * ca.exp(le)
         eps_s = fac * r["depth"] * ca.exp(ls) if defn.strut is not None else ca.SX.zeros(n)
         outs = [omega, ca.reshape(a.T, 2 * n, 1), ca.reshape(b.T, 2 * n, 1), tot[0], inertia, eps_m, eps_s]
-        self.deflection_function = None
+        deflection = None
         if self.deflection_coefficients is not None:
             w_peak = ca.exp(poly(self.deflection_coefficients, "wing_design_map_deflection_polynomial")) \
                 / (ca.sqrt(sig) * L)
-            self.deflection_function = ca.Function("wing_design_map_deflection", [syms[k] for k in self.variables],
-                                                   [w_peak], list(self.variables), [DEFLECTION_OUTPUT])
+            deflection = ca.Function("wing_design_map_deflection", [syms[k] for k in self.variables], [w_peak],
+                                     list(self.variables), [DEFLECTION_OUTPUT])
         return ca.Function("wing_design_map", [syms[k] for k in self.variables], outs, list(self.variables),
-                           list(OUTPUTS))
+                           list(OUTPUTS)), deflection
 
     def evaluate(self, **values) -> dict[str, np.ndarray]:
         """Numeric outputs at design values (SI; missing variables take the definition's values)."""
