@@ -24,3 +24,13 @@ def dirs(tmp_path, monkeypatch):
     work.mkdir()
     monkeypatch.chdir(work)
     return tmp_path, inputs
+
+
+def casadi_has_call_nodes() -> bool:
+    """Whether this CasADi keeps a never-inlined Function called from SX as a call node (recent versions; 3.6.5
+    inlines it, so the compact design map is the inlined series there)."""
+    import casadi as ca
+
+    x, m = ca.SX.sym("x"), ca.MX.sym("m")
+    f = ca.Function("f", [x], [ca.Function("g", [m], [ca.sin(m)], {"never_inline": True})(x)])
+    return getattr(ca, "OP_CALL", None) in [f.instruction_id(k) for k in range(f.n_instructions())]

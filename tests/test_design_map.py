@@ -307,10 +307,12 @@ def test_compact_polynomial_is_the_inlined_series(dmap):
     """The map's polynomials are compact Functions called from the SX graphs (one sparse product, not one SX
     instruction per term): the values and first and second derivatives of the map and of its peak deflection are
     those of the series written out term by term in SX (the same coefficients summed in another order)."""
+    from conftest import casadi_has_call_nodes
+
     inline = dmap._build_functions(inline=True)
     assert dmap.deflection_function is not None
     for compact, ref in zip((dmap.function, dmap.deflection_function), inline, strict=True):
-        assert compact.n_instructions() < ref.n_instructions() / 100
+        assert compact.n_instructions() < ref.n_instructions() / 100 or not casadi_has_call_nodes()
         names = compact.name_in()
         # derivatives in log coordinates x = x0 exp(s), comparable across variables of very different size
         s, x0 = ca.SX.sym("s", len(names)), ca.SX.sym("x0", len(names))

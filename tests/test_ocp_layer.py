@@ -425,3 +425,21 @@ def test_a_second_build_reads_the_structure_index_instead_of_lifting(tmp_path, m
     monkeypatch.setattr(kernels, "lift_constants", real)
     third = oscillator().transcribe(intervals=10, kernels="compiled")
     assert third.solve().objective == a.objective
+
+
+def test_lifting_a_function_with_call_nodes_keeps_its_constants():
+    """An SX function that calls another function (a call node, as the design map's polynomial is) is not walked:
+    its constants input is empty and it returns the original's values."""
+    from conftest import casadi_has_call_nodes
+
+    from flapopt.ocp.kernels import lift_constants
+
+    if not casadi_has_call_nodes():
+        pytest.skip("this CasADi inlines never-inlined Functions called from SX (no call nodes)")
+    x, m = ca.SX.sym("x", 2), ca.MX.sym("m", 2)
+    inner = ca.Function("inner", [m], [ca.sin(m) * 3.0], {"never_inline": True})
+    f = ca.Function("f", [x], [inner(x) * 2.5 + 1.5])
+    lifted, values = lift_constants(f)
+    assert values.numel() == 0 and lifted.n_in() == 2
+    x0 = np.array([0.3, 0.4])
+    assert np.array_equal(np.asarray(lifted(x0, values)), np.asarray(f(x0)))

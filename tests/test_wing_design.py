@@ -357,6 +357,8 @@ def test_warm_caches_leave_nothing_to_build(hawkmoth, tmp_path, monkeypatch):
 def test_the_compact_design_map_keeps_the_optima(hawkmoth, monkeypatch):
     """Refactors keep the numbers: the co-design with the design map's polynomial as a compact call (the default)
     reaches the optimum it reached with the series inlined into the SX graph term by term, from the same start."""
+    from conftest import casadi_has_call_nodes
+
     from flapopt.fem import design_map
 
     def solve():
@@ -371,7 +373,7 @@ def test_the_compact_design_map_keeps_the_optima(hawkmoth, monkeypatch):
     series = design_map._polynomial
     monkeypatch.setattr(design_map, "_polynomial", lambda *a, **k: series(*a, **{**k, "inline": True}))
     pb, inline = solve()
-    assert pb.source.map.function.n_instructions() > 10 * calls
+    assert pb.source.map.function.n_instructions() > 10 * calls or not casadi_has_call_nodes()
     assert compact.converged and inline.converged
     assert compact.objective == pytest.approx(inline.objective, rel=1e-8)
     for k in ("membrane_thickness", "strut_diameter", "frequency_hz"):

@@ -239,7 +239,8 @@ def _polynomial(coef: np.ndarray, degrees, fit_tol: float, name: str, *, inline:
     derivatives of it are products with the same matrix, where an inlined series costs one SX
     instruction per term and output (about 10⁵ for a degree-(128, 32) map, 6·10⁵ for its Hessian), in
     every function and derivative of the NLP that contains it. ``inline=True`` gives that inlined SX
-    Function (the same polynomial, summed in another order).
+    Function (the same polynomial, summed in another order). SX call nodes are new in CasADi (3.8.2 here;
+    3.6.5 has none and inlines the compact Function when SX calls it: the old speed, the same values).
     """
     D, n_out = len(degrees), coef.shape[-1]
     C = np.moveaxis(coef.reshape(*[p + 1 for p in degrees], n_out), -1, 0)  # (outputs, p_1 + 1, ..., p_D + 1)

@@ -166,8 +166,8 @@ class Kernels:
             return False
         for f in self.sx.values():
             vals = info["constants"].get(f.name())
-            n = sum(f.instruction_id(k) == ca.OP_CONST for k in range(f.n_instructions()))
-            if not (isinstance(vals, list) and len(vals) == n and all(isinstance(v, float) for v in vals)):
+            if not (isinstance(vals, list) and len(vals) == _constant_count(f)
+                    and all(isinstance(v, float) for v in vals)):
                 return False
         return True
 
@@ -278,12 +278,16 @@ def lift_constants(f: ca.Function) -> tuple[ca.Function, ca.DM]:
     The lifted function performs the same operations in the same order on the same values, so it gives the same
     bits (tested); its operations, and so its C code, no longer depend on the numbers a problem was built with.
     The constants input is not differentiable (``is_diff_in``): derivatives with respect to it are structurally zero.
+    A function that calls other functions (SX call nodes) keeps its constants: its ``constants`` input is empty.
     """
     n_in = f.n_in()
     ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(n_in)]
+    opts = {"is_diff_in": [True] * n_in + [False]}
+    names = ([*f.name_in(), "constants"], f.name_out())
     ids = [f.instruction_id(k) for k in range(f.n_instructions())]
-    n_const = sum(op == ca.OP_CONST for op in ids)
-    kvec = ca.SX.sym("constants", n_const)
+    if getattr(ca, "OP_CALL", None) in ids:  # the instruction walk below knows only scalar operations
+        return ca.Function(f.name(), [*ins, ca.SX.sym("constants", 0)], f.call(ins), *names, opts), ca.DM(0, 1)
+    kvec = ca.SX.sym("constants", _constant_count(f))
     values, work, outs = [], {}, [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
     nz_in = [i.nonzeros() for i in ins]
     out_nz = [[ca.SX(0)] * f.nnz_out(i) for i in range(f.n_out())]
@@ -304,9 +308,13 @@ def lift_constants(f: ca.Function) -> tuple[ca.Function, ca.DM]:
     for i in range(f.n_out()):
         if out_nz[i]:
             outs[i] = ca.SX(f.sparsity_out(i), ca.vertcat(*out_nz[i]))
-    lifted = ca.Function(f.name(), [*ins, kvec], outs, [*f.name_in(), "constants"], f.name_out(),
-                         {"is_diff_in": [True] * n_in + [False]})
-    return lifted, ca.DM(values)
+    return ca.Function(f.name(), [*ins, kvec], outs, *names, opts), ca.DM(values)
+
+
+def _constant_count(f: ca.Function) -> int:
+    """How many constants :func:`lift_constants` makes an input of ``f`` (none where ``f`` has call nodes)."""
+    ids = [f.instruction_id(k) for k in range(f.n_instructions())]
+    return 0 if getattr(ca, "OP_CALL", None) in ids else sum(op == ca.OP_CONST for op in ids)
 
 
 def compile_library(functions, stem: str, *, setup=()) -> str:
