@@ -12,6 +12,11 @@ from flapopt.errors import InputError
 from flapopt.ocp import OCP, Solution, continuation, epsilon_constraint, sweep
 
 
+def _require_compiler():
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+
+
 def oscillator(zeta=0.05, amplitude=0.5):
     ocp = OCP("oscillator")
     A = ocp.parameter("amplitude", value=amplitude, unit="m", bounds=(0.0, 10.0))
@@ -246,8 +251,7 @@ def test_guess_from_a_solution_on_another_grid(osc):
 
 @pytest.mark.parametrize("family", ["radau", "legendre"])
 def test_every_kernel_mode_gives_the_same_solution(tmp_path, monkeypatch, family):
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine")
+    _require_compiler()
     monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
     ocp = OCP("double integrator")
     T = ocp.free_time(guess=3.0, bounds=(0.1, 10.0))
@@ -320,8 +324,7 @@ def test_set_up_functions_unoptimised_give_the_same_bits(tmp_path, monkeypatch):
 
     from flapopt.ocp.kernels import compile_library
 
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine")
+    _require_compiler()
     monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
     ker = oscillator().transcribe(intervals=10, kernels="interpreted").kernels
     jac = ker.K_eval.jacobian()
@@ -373,8 +376,7 @@ def test_lifted_constants_give_the_same_bits_and_one_library_serves_problems_dif
     not values), and the compiled solves are those of the interpreted kernels, bit for bit."""
     from flapopt.ocp.kernels import lift_constants
 
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine")
+    _require_compiler()
     monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
     interpreted = {z: oscillator(zeta=z).transcribe(intervals=10, kernels="interpreted") for z in (0.05, 0.07, 0.0)}
     keys = {z: nlp.kernels.key() for z, nlp in interpreted.items()}
@@ -401,8 +403,7 @@ def test_a_second_build_reads_the_structure_index_instead_of_lifting(tmp_path, m
     compiles, and solves to the same bits; a damaged index entry is rebuilt."""
     from flapopt.ocp import kernels
 
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine")
+    _require_compiler()
     monkeypatch.setenv("FLAPOPT_CACHE", str(tmp_path))
     first = oscillator().transcribe(intervals=10, kernels="compiled")
     index = list((tmp_path / "kernels").glob("structure_*.json"))

@@ -90,7 +90,8 @@ class Kernels:
         self.nzl = sum(s.stop - s.start for s in self.local.values())
         self.gather = layout.columns.interval_columns()  # (nzl, N): global index of each local variable
         self.constants: dict[str, ca.DM] = {}  # a compiled kernel's constants, by kernel name
-        self._structure_info: dict | None = None
+        self._structure_info: dict | None = None  # structure key and constants (:meth:`_structure`)
+        self._lifted_kernels: list | None = None  # (lifted kernel, constants), built only when needed
         self._derive()
         if mode == "compiled":
             try:
@@ -172,7 +173,7 @@ class Kernels:
         return True
 
     def _lifted(self):
-        if not hasattr(self, "_lifted_kernels"):
+        if self._lifted_kernels is None:
             self._lifted_kernels = [lift_constants(self.sx[k]) for k in KERNEL_NAMES]
         return self._lifted_kernels
 
@@ -287,7 +288,7 @@ def lift_constants(f: ca.Function) -> tuple[ca.Function, ca.DM]:
     ids = [f.instruction_id(k) for k in range(f.n_instructions())]
     if getattr(ca, "OP_CALL", None) in ids:  # the instruction walk below knows only scalar operations
         return ca.Function(f.name(), [*ins, ca.SX.sym("constants", 0)], f.call(ins), *names, opts), ca.DM(0, 1)
-    kvec = ca.SX.sym("constants", _constant_count(f))
+    kvec = ca.SX.sym("constants", sum(op == ca.OP_CONST for op in ids))
     values, work, outs = [], {}, [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
     nz_in = [i.nonzeros() for i in ins]
     out_nz = [[ca.SX(0)] * f.nnz_out(i) for i in range(f.n_out())]
